@@ -1,0 +1,14 @@
+"""The ``none`` controller: zero torque on every motor (open loop)."""
+
+
+class ZeroTorque:
+    name = "none"
+
+    def __init__(self, n_motors: int):
+        self._out = [0.0] * n_motors
+
+    def reset(self) -> None:
+        pass
+
+    def __call__(self, t, qpos, qvel):
+        return self._out

@@ -1,0 +1,201 @@
+"""Typed, validated robot parameters from TOML files.
+
+Every robot declares a *schema*: sections of named fields, each with a type, a constraint and a unit. A
+parameter file must set exactly the schema's keys (unknown keys are rejected, missing ones too), and
+``--set section.key=value`` overrides are checked against the same schema. Every problem is reported as a
+:class:`ParamError` whose message is one line naming the file, the key and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+
+class ParamError(ValueError):
+    """A parameter file or override is invalid; the message is one line meant for the user."""
+
+
+@dataclass(frozen=True)
+class Field:
+    """One parameter: its type, unit, constraint and meaning.
+
+    ``check`` is one of ``"positive"``, ``"nonnegative"``, ``"any"`` (numbers), or, for strings, a tuple of
+    allowed values. ``kind`` is ``float``, ``int``, ``bool``, ``str`` or ``"vector"`` (list of floats of
+    length ``length``).
+    """
+
+    kind: Any
+    unit: str = ""
+    check: Any = "any"
+    doc: str = ""
+    length: int = 0
+
+    def describe(self) -> str:
+        if isinstance(self.check, tuple):
+            return "one of " + ", ".join(repr(c) for c in self.check)
+        if self.kind is bool:
+            return "true or false"
+        if self.kind == "vector":
+            return f"a list of {self.length} finite numbers"
+        what = {"positive": "a finite number > 0", "nonnegative": "a finite number >= 0"}.get(
+            self.check, "a finite number"
+        )
+        if self.kind is int:
+            what = what.replace("number", "integer")
+        return what + (f" ({self.unit})" if self.unit else "")
+
+    def coerce(self, value: Any, where: str) -> Any:
+        """Return ``value`` converted to this field's type, or raise ParamError naming ``where``."""
+        bad = ParamError(f"{where} = {value!r}: must be {self.describe()}")
+        if self.kind is bool:
+            if isinstance(value, bool):
+                return value
+            raise bad
+        if self.kind is str:
+            if isinstance(value, str) and (not isinstance(self.check, tuple) or value in self.check):
+                return value
+            raise bad
+        if self.kind == "vector":
+            if not isinstance(value, (list, tuple)) or len(value) != self.length:
+                raise bad
+            out = []
+            for v in value:
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                    raise bad
+                out.append(float(v))
+            return tuple(out)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise bad
+        if self.kind is int and (not isinstance(value, int)):
+            raise bad
+        x = self.kind(value)
+        if not math.isfinite(x):
+            raise bad
+        if self.check == "positive" and not x > 0:
+            raise bad
+        if self.check == "nonnegative" and not x >= 0:
+            raise bad
+        return x
+
+
+Schema = Mapping[str, Mapping[str, Field]]
+
+
+class Section:
+    """Read-only attribute access to one section's values (``params.wheel.mass``)."""
+
+    def __init__(self, name: str, values: Mapping[str, Any]):
+        object.__setattr__(self, "_name", name)
+        object.__setattr__(self, "_values", dict(values))
+
+    def __getattr__(self, key: str) -> Any:
+        try:
+            return self._values[key]
+        except KeyError:
+            raise AttributeError(f"parameter section [{self._name}] has no key {key!r}") from None
+
+    def __setattr__(self, key: str, value: Any) -> None:
+        raise AttributeError("parameters are read-only; use Params.with_overrides")
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(self._values)
+
+
+class Params:
+    """A validated parameter set: ``params.<section>.<key>``, plus where it came from."""
+
+    def __init__(self, robot: str, schema: Schema, values: Mapping[str, Mapping[str, Any]], source: str):
+        self.robot = robot
+        self.schema = schema
+        self.source = source
+        self._values = {s: dict(v) for s, v in values.items()}
+        for s, v in self._values.items():
+            setattr(self, s, Section(s, v))
+
+    def as_dict(self) -> dict[str, dict[str, Any]]:
+        return {s: dict(v) for s, v in self._values.items()}
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> "Params":
+        """A copy with ``{"section.key": value}`` applied (values already parsed)."""
+        values = self.as_dict()
+        for dotted, raw in overrides.items():
+            section, key = _split_key(dotted, self.schema, where="--set")
+            values[section][key] = self.schema[section][key].coerce(raw, f"--set {dotted}")
+        return Params(self.robot, self.schema, values, self.source + " + overrides")
+
+
+def _split_key(dotted: str, schema: Schema, where: str) -> tuple[str, str]:
+    if dotted.count(".") != 1:
+        raise ParamError(f"{where} {dotted!r}: keys are written section.key, e.g. wheel.mass")
+    section, key = dotted.split(".")
+    if section not in schema:
+        raise ParamError(f"{where} {dotted!r}: unknown section [{section}]; allowed: {', '.join(schema)}")
+    if key not in schema[section]:
+        raise ParamError(
+            f"{where} {dotted!r}: unknown key {key!r} in [{section}]; allowed: {', '.join(schema[section])}"
+        )
+    return section, key
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Parse ``section.key=value``; the value is read as a TOML value, or as a bare string."""
+    if "=" not in text:
+        raise ParamError(f"--set {text!r}: expected KEY=VALUE, e.g. --set wheel.mass=0.2")
+    key, raw = text.split("=", 1)
+    key, raw = key.strip(), raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        low = raw.lower()
+        if low in ("nan", "+nan", "-nan", "inf", "+inf", "-inf"):
+            value = float(low)
+        else:
+            value = raw
+    return key, value
+
+
+def load_params(robot: str, schema: Schema, path: Path, overrides: Iterable[str] = ()) -> Params:
+    """Load ``path`` against ``schema`` and apply ``--set`` style ``overrides``.
+
+    Raises ParamError (one line, naming file and key) on a missing or unreadable file, a TOML syntax
+    error, an unknown or missing key, or a value of the wrong type or out of range.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ParamError(f"{path}: parameter file not found")
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ParamError(f"{path}: not valid TOML ({str(exc).splitlines()[0]})") from None
+    values: dict[str, dict[str, Any]] = {}
+    for section, fields in schema.items():
+        got = raw.get(section)
+        if not isinstance(got, dict):
+            raise ParamError(f"{path}: missing section [{section}]")
+        for key in got:
+            if key not in fields:
+                raise ParamError(
+                    f"{path}: unknown key {key!r} in [{section}]; allowed: {', '.join(fields)}"
+                )
+        values[section] = {}
+        for key, field in fields.items():
+            if key not in got:
+                raise ParamError(f"{path}: missing key {key!r} in [{section}] ({field.doc})")
+            values[section][key] = field.coerce(got[key], f"{path}: [{section}] {key}")
+    for section in raw:
+        if section not in schema:
+            raise ParamError(f"{path}: unknown section [{section}]; allowed: {', '.join(schema)}")
+    params = Params(robot, schema, values, str(path))
+    parsed = dict(parse_override(o) for o in overrides)
+    for key in parsed:
+        _split_key(key, schema, where="--set")
+    return params.with_overrides(parsed) if parsed else params

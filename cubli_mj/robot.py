@@ -1,0 +1,67 @@
+"""What every robot provides to the shared machinery (CLI, runner, logging, checks).
+
+A robot sub-package defines one :class:`RobotSpec` subclass instance named ``ROBOT`` in its ``robot.py``.
+"""
+
+from __future__ import annotations
+
+import abc
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from cubli_mj.params import Params
+
+
+class RobotSpec(abc.ABC):
+    """Interface of a robot. Subclasses set the class attributes and implement the methods."""
+
+    name: str = ""
+    #: controller names accepted by ``make_controller``; the first is the default
+    controllers: tuple[str, ...] = ()
+    default_duration_s: float = 5.0
+    #: joint-space layout, documented in the robot's module docstring
+    qpos_labels: tuple[str, ...] = ()
+    qvel_labels: tuple[str, ...] = ()
+    ctrl_labels: tuple[str, ...] = ()
+
+    @abc.abstractmethod
+    def default_params_path(self) -> Path:
+        """See the class docstring."""
+
+    @abc.abstractmethod
+    def load_params(self, path: Path | str | None = None, overrides: Sequence[str] = ()) -> Params:
+        """See the class docstring."""
+
+    @abc.abstractmethod
+    def mjcf_xml(self, params: Params) -> str:
+        """See the class docstring."""
+
+    @abc.abstractmethod
+    def urdf_xml(self, params: Params) -> str:
+        """See the class docstring."""
+
+    @abc.abstractmethod
+    def make_controller(self, name: str, params: Params):
+        """See the class docstring."""
+
+    @abc.abstractmethod
+    def initial_state(self, params: Params, tilt_deg: float, rng: np.random.Generator):
+        """See the class docstring."""
+
+    @abc.abstractmethod
+    def tilt_rad(self, qpos: Sequence[float]) -> float:
+        """See the class docstring."""
+
+    @abc.abstractmethod
+    def make_simulation(self, params: Params, controller):
+        """See the class docstring."""
+
+    @abc.abstractmethod
+    def crosscheck(self, params: Params) -> list:
+        """See the class docstring."""
+
+    @abc.abstractmethod
+    def linearize(self, params: Params) -> dict:
+        """See the class docstring."""

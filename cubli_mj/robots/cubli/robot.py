@@ -1,0 +1,166 @@
+"""The Cubli as the shared machinery sees it: parameters, model, controllers, initial states, checks.
+
+Layout (also in the README):
+
+=========  ========================================================================================
+``qpos``   ``[q_w, q_x, q_y, q_z, theta_1, theta_2, theta_3]``: the pivot's quaternion (body -> world), then
+           the wheel angles relative to the structure [rad]
+``qvel``   ``[omega_x, omega_y, omega_z, omega_1, omega_2, omega_3]``: the structure's angular velocity in the
+           body frame, then the wheel rates relative to the structure [rad/s]
+``ctrl``   ``[tau_1, tau_2, tau_3]``: motor torque on wheel i about body axis i [N m]; the reaction acts on
+           the structure
+=========  ========================================================================================
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from cubli_mj.params import ParamError, Params
+from cubli_mj.robot import RobotSpec
+from cubli_mj.robots.cubli import plant as plant_mod
+from cubli_mj.robots.cubli import scenarios
+from cubli_mj.robots.cubli.plant import CubliPlant
+
+CONTROLLERS = ("nonlinear", "nonlinear-angle", "nonlinear-attitude", "linear", "none")
+_INV_SQRT3 = 1.0 / math.sqrt(3.0)
+
+
+def reference_quaternion(params: Params) -> np.ndarray:
+    """The attitude reference of ``[controller] reference``: q_u (4.135) or q_ne (4.139)."""
+    if params.controller.reference == "q_ne":
+        return scenarios.q_tilted(math.radians(params.controller.reference_tilt_deg))
+    return scenarios.q_upright()
+
+
+def make_gains(params: Params, wheel_feedback: str):
+    """Gains of (6.27)/(6.36)/(6.43) under ``[controller] gain_model`` with omega_n = ratio * omega_n0."""
+    from controllers.cubli.gains import PlantConstants, attitude_gains, wheel_angle_gains, wheel_velocity_gains
+
+    c = params.controller
+    consts = PlantConstants.of(CubliPlant.from_params(params), c.gain_model)
+    omega_n = c.omega_n_ratio * consts.omega_n0
+    if wheel_feedback == "none":
+        return attitude_gains(omega_n, c.zeta)
+    if wheel_feedback == "velocity":
+        return wheel_velocity_gains(consts, omega_n, c.zeta, c.alpha)
+    return wheel_angle_gains(consts, omega_n, c.zeta, c.alpha)
+
+
+#: controller name -> wheel feedback of its state regulator
+WHEEL_FEEDBACK = {"nonlinear": "velocity", "nonlinear-angle": "angle", "nonlinear-attitude": "none",
+                  "linear": "velocity"}
+
+
+def cubli_tilt_rad(qpos: Sequence[float]) -> float:
+    """Tilt of the body diagonal from the vertical, in plain floats (called at every recorded sample)."""
+    w, x, y, z = qpos[0], qpos[1], qpos[2], qpos[3]
+    up_z = (2.0 * (x * z - w * y) + 2.0 * (y * z + w * x) + 1.0 - 2.0 * (x * x + y * y)) * _INV_SQRT3
+    return math.acos(max(-1.0, min(1.0, up_z)))
+
+
+class WheelDragAndPivotFriction:
+    """Forces (4.123)/(4.124) that MJCF cannot express, written to ``qfrc_applied`` at every evaluation.
+
+    The aerodynamic drag c_d w|w| acts between wheel and structure (a generalized force on the hinge is an
+    internal torque pair), as tau_f does in (4.124); the pivot's viscous friction b acts between structure
+    and ground about the vertical: -b (up . omega) up, up the vertical in the body frame.
+    """
+
+    def __init__(self, plant: CubliPlant):
+        self.c_d = plant.c_d
+        self.b = plant.b
+
+    def __call__(self, qpos, qvel, qfrc) -> None:
+        c = self.c_d
+        for dof in (3, 4, 5):
+            w = qvel[dof]
+            qfrc[dof] = -c * w * abs(w)
+        if self.b:
+            q0, q1, q2, q3 = qpos[0], qpos[1], qpos[2], qpos[3]
+            ux, uy, uz = 2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1), 1.0 - 2.0 * (q1 * q1 + q2 * q2)
+            bw = self.b * (ux * qvel[0] + uy * qvel[1] + uz * qvel[2])
+            qfrc[0], qfrc[1], qfrc[2] = -bw * ux, -bw * uy, -bw * uz
+
+
+class CubliSpec(RobotSpec):
+    name = "cubli"
+    controllers = CONTROLLERS
+    default_duration_s = 5.0
+    qpos_labels = ("q_w", "q_x", "q_y", "q_z", "theta_1", "theta_2", "theta_3")
+    qvel_labels = ("omega_x", "omega_y", "omega_z", "omega_1", "omega_2", "omega_3")
+    ctrl_labels = ("tau_1", "tau_2", "tau_3")
+
+    def default_params_path(self) -> Path:
+        return plant_mod.DEFAULT_PARAMS
+
+    def load_params(self, path=None, overrides=()) -> Params:
+        return plant_mod.load(path, overrides)
+
+    def mjcf_xml(self, params: Params) -> str:
+        from cubli_mj.robots.cubli import builder
+
+        return builder.to_xml(params)
+
+    def urdf_xml(self, params: Params) -> str:
+        from cubli_mj.robots.cubli import urdf
+
+        return urdf.to_urdf(params)
+
+    def make_controller(self, name: str, params: Params):
+        from controllers.cubli.linear import LinearRegulator
+        from controllers.cubli.quaternion_regulator import ConstantAttitude, QuaternionRegulator
+        from controllers.zero import ZeroTorque
+
+        if name not in CONTROLLERS:
+            raise ParamError(f"unknown controller {name!r} for the cubli; allowed: {', '.join(CONTROLLERS)}")
+        if name == "none":
+            return ZeroTorque(3)
+        plant = CubliPlant.from_params(params)
+        reference = ConstantAttitude(reference_quaternion(params))
+        feedback = WHEEL_FEEDBACK[name]
+        gains = make_gains(params, feedback)
+        if name == "linear":
+            return LinearRegulator(plant, gains, reference, feedback)
+        return QuaternionRegulator(name, plant, gains, reference, feedback)
+
+    def initial_state(self, params: Params, tilt_deg: float, rng: np.random.Generator):
+        # Deterministic: the Cubli's runs have no random element until sensor noise is modelled.
+        return scenarios.initial_state(tilt_deg)
+
+    def tilt_rad(self, qpos) -> float:
+        return cubli_tilt_rad(qpos)
+
+    def make_simulation(self, params: Params, controller):
+        from cubli_mj.robots.cubli import builder
+        from cubli_mj.simulation import MotorLimits, Simulation
+
+        plant = CubliPlant.from_params(params)
+        model = builder.compile_model(params)
+        passive = WheelDragAndPivotFriction(plant) if (plant.c_d or plant.b) else None
+        limits = MotorLimits(params.motor.torque_limit, params.motor.no_load_speed, wheel_dofs=(3, 4, 5))
+        return Simulation(
+            model, controller, limits,
+            control_rate_hz=params.controller.rate_hz,
+            record_rate_hz=params.simulation.record_rate_hz,
+            tilt_rad=cubli_tilt_rad,
+            divergence_tilt_rad=math.radians(params.simulation.divergence_tilt_deg),
+            passive=passive,
+        )
+
+    def crosscheck(self, params: Params) -> list:
+        from cubli_mj.robots.cubli import crosscheck
+
+        return crosscheck.run_all(params)
+
+    def linearize(self, params: Params) -> dict:
+        from cubli_mj.robots.cubli import crosscheck
+
+        return crosscheck.linearization_report(params)
+
+
+ROBOT = CubliSpec()

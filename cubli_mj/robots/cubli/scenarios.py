@@ -1,0 +1,50 @@
+"""Named orientations and initial states of the Cubli (Bobrow 4.5.2), numpy only.
+
+State layout everywhere: ``qpos = [q_w, q_x, q_y, q_z, theta_1, theta_2, theta_3]`` (the pivot's quaternion,
+then the wheel angles relative to the structure) and ``qvel = [omega_x, omega_y, omega_z, omega_1, omega_2,
+omega_3]`` (body angular velocity in the body frame, then the wheel rates relative to the structure).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cubli_mj import quaternion as quat
+
+#: the body diagonal, along which the centre of mass lies (4.95)
+DIAGONAL = np.ones(3) / math.sqrt(3.0)
+#: eigenaxis e_u of the upright rotation (4.132)
+E_UP = np.array([math.sqrt(2.0) / 2.0, -math.sqrt(2.0) / 2.0, 0.0])
+#: rotation angle phi_u = acos(sqrt(3)/3) from the identity to upright (4.134)
+PHI_UP = math.acos(math.sqrt(3.0) / 3.0)
+
+
+def q_upright() -> np.ndarray:
+    """q_u (4.135): centre of mass straight above the pivot (unstable equilibrium)."""
+    return quat.from_axis_angle(E_UP, PHI_UP)
+
+
+def q_hanging() -> np.ndarray:
+    """q_s (4.135): centre of mass straight below the pivot (stable equilibrium)."""
+    return quat.from_axis_angle(-E_UP, math.pi - PHI_UP)
+
+
+def q_tilted(tilt_rad: float) -> np.ndarray:
+    """q_ne (4.139): q_u with the nutation reduced by ``tilt_rad``, i.e. tilted about the horizontal axis
+    e_u by ``tilt_rad`` (10 deg in the thesis)."""
+    return quat.from_axis_angle(E_UP, PHI_UP - tilt_rad)
+
+
+def tilt_of(q) -> float:
+    """Angle [rad] between the body diagonal (pivot -> centre of mass) and the world vertical."""
+    up = quat.rotate(q, DIAGONAL)
+    return math.acos(max(-1.0, min(1.0, up[2])))
+
+
+def initial_state(tilt_deg: float = 0.0, omega=(0.0, 0.0, 0.0), wheel_rates=(0.0, 0.0, 0.0)):
+    """(qpos, qvel) at rest tilted by ``tilt_deg`` from upright as in (4.139)."""
+    qpos = np.concatenate([q_tilted(math.radians(tilt_deg)), np.zeros(3)])
+    qvel = np.concatenate([np.asarray(omega, float), np.asarray(wheel_rates, float)])
+    return qpos, qvel

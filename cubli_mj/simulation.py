@@ -1,0 +1,228 @@
+"""The simulation runner: controllers run inside MuJoCo's control callback at their own rate.
+
+``mujoco.set_mjcb_control`` is process-global and MuJoCo calls it on every evaluation of the dynamics (four
+times per step under RK4, at t, t+h/2, t+h/2 and t+h). The runner therefore
+
+* installs the callback only inside :func:`control_callback` (a context manager that always clears it);
+* evaluates the controller only on the *first* call of a step whose time has reached the next control tick,
+  and latches its output in ``data.ctrl`` (zero-order hold): every RK4 stage of a step sees the same input,
+  and the control period is independent of the physics timestep;
+* on every call, lets the robot add state-dependent physical forces that MJCF cannot express (the Cubli's
+  aerodynamic wheel drag, say) to ``qfrc_applied``, so that they are evaluated at every RK4 stage.
+
+The per-call work is plain Python floats on preallocated buffers; no numpy temporaries in the hot path.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Protocol, Sequence
+
+import mujoco
+import numpy as np
+
+
+class Controller(Protocol):
+    """A control law: sees the time and the state (robot's qpos/qvel layout, as lists of floats) and returns
+    the motor torques. Implementations live in ``controllers/`` and import no MuJoCo."""
+
+    name: str
+
+    def reset(self) -> None: ...
+
+    def __call__(self, t: float, qpos: Sequence[float], qvel: Sequence[float]) -> Sequence[float]: ...
+
+
+@dataclass(frozen=True)
+class MotorLimits:
+    """Actuator limits of DC motors driving wheels: |tau| <= torque_limit, and in the direction that
+    accelerates the wheel the available torque falls linearly to zero at the no-load speed (the motor's
+    speed-torque line), so a wheel can never be driven past ``no_load_speed``."""
+
+    torque_limit: float
+    no_load_speed: float
+    wheel_dofs: tuple[int, ...]
+
+    def apply(self, tau: Sequence[float], qvel: Sequence[float], out: list) -> None:
+        limit, nl = self.torque_limit, self.no_load_speed
+        for k, dof in enumerate(self.wheel_dofs):
+            t = tau[k]
+            w = qvel[dof]
+            hi = limit
+            if t * w > 0.0:  # accelerating: the back-EMF leaves less torque as the speed rises
+                hi = limit * max(0.0, 1.0 - abs(w) / nl)
+            out[k] = hi if t > hi else (-hi if t < -hi else t)
+
+
+@contextlib.contextmanager
+def control_callback(callback: Callable):
+    """Install ``callback`` as MuJoCo's control callback for the duration of the block."""
+    if mujoco.get_mjcb_control() is not None:
+        raise RuntimeError("a MuJoCo control callback is already installed (is another Simulation running?)")
+    mujoco.set_mjcb_control(callback)
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_control(None)
+
+
+@dataclass
+class Trajectory:
+    """What a run produced, as numpy arrays sampled at ``record_rate``."""
+
+    t: np.ndarray
+    qpos: np.ndarray
+    qvel: np.ndarray
+    ctrl: np.ndarray
+    controller_ctrl: np.ndarray  # what the controller asked for, before the actuator limits
+    joint_names: list[str]
+    actuator_names: list[str]
+    diverged: bool
+    divergence_reason: str
+    wall_time_s: float
+    warnings: dict = field(default_factory=dict)
+
+
+class Simulation:
+    """One run of a compiled model under a controller.
+
+    ``passive(qpos, qvel, qfrc_applied)`` (optional) writes extra physical forces at every dynamics
+    evaluation; ``tilt_rad(qpos)`` gives the robot's tilt for the divergence check.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        controller: Controller,
+        limits: MotorLimits,
+        control_rate_hz: float,
+        record_rate_hz: float,
+        tilt_rad: Callable[[Sequence[float]], float],
+        divergence_tilt_rad: float,
+        passive: Callable | None = None,
+    ):
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.controller = controller
+        self.limits = limits
+        self.control_period = 1.0 / control_rate_hz
+        self.record_every = max(1, round(1.0 / (record_rate_hz * model.opt.timestep)))
+        self.tilt_rad = tilt_rad
+        self.divergence_tilt_rad = divergence_tilt_rad
+        self.passive = passive
+        self._requested = [0.0] * model.nu
+        self._limited = [0.0] * model.nu
+        self._step_start = False
+        self._next_tick = 0.0
+
+    def set_state(self, qpos, qvel) -> None:
+        d = self.data
+        mujoco.mj_resetData(self.model, d)
+        d.qpos[:] = qpos
+        d.qvel[:] = qvel
+        mujoco.mj_forward(self.model, d)
+
+    def _callback(self, m, d) -> None:
+        if self.passive is not None:
+            self.passive(d.qpos, d.qvel, d.qfrc_applied)
+        if not self._step_start:
+            return
+        self._step_start = False
+        # half a physics step of slack absorbs the rounding of the accumulated d.time
+        if d.time + 0.5 * m.opt.timestep < self._next_tick:
+            return
+        self._next_tick += self.control_period
+        qpos = d.qpos.tolist()
+        qvel = d.qvel.tolist()
+        requested = self.controller(d.time, qpos, qvel)
+        for k in range(len(self._requested)):
+            self._requested[k] = requested[k]
+        self.limits.apply(requested, qvel, self._limited)
+        d.ctrl[:] = self._limited
+
+    def run(self, duration: float, progress: bool = False) -> Trajectory:
+        m, d = self.model, self.data
+        steps = int(round(duration / m.opt.timestep))
+        n_rec = steps // self.record_every + 1
+        t_rec = np.empty(n_rec)
+        qpos_rec = np.empty((n_rec, m.nq))
+        qvel_rec = np.empty((n_rec, m.nv))
+        ctrl_rec = np.empty((n_rec, m.nu))
+        req_rec = np.empty((n_rec, m.nu))
+        self.controller.reset()
+        self._next_tick = d.time
+        diverged, reason = False, ""
+        bar = _ProgressBar(duration) if progress else None
+        wall0 = time.perf_counter()
+        rec = 0
+        with control_callback(self._callback):
+            for step in range(steps + 1):
+                recording = step % self.record_every == 0
+                if recording:
+                    t_rec[rec] = d.time
+                    qpos_rec[rec] = d.qpos
+                    qvel_rec[rec] = d.qvel
+                    # until the step is taken, the row holds the input in force now (overwritten below)
+                    ctrl_rec[rec] = d.ctrl
+                    req_rec[rec] = self._requested
+                    rec += 1
+                    if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+                        diverged, reason = True, f"non-finite state at t = {d.time:.3f} s"
+                        break
+                    tilt = self.tilt_rad(qpos_rec[rec - 1])
+                    if tilt > self.divergence_tilt_rad:
+                        diverged = True
+                        reason = f"tilt {math.degrees(tilt):.1f} deg exceeded the divergence limit at t = {d.time:.3f} s"
+                        break
+                    if bar is not None and rec % 500 == 0:
+                        bar.update(d.time)
+                if step == steps:
+                    break
+                self._step_start = True
+                mujoco.mj_step(m, d)
+                if recording:  # the input held over the step that started at this row's time
+                    ctrl_rec[rec - 1] = d.ctrl
+                    req_rec[rec - 1] = self._requested
+        wall = time.perf_counter() - wall0
+        if bar is not None:
+            bar.close(d.time)
+        warnings = {
+            mujoco.mjtWarning(i).name: int(d.warning[i].number) for i in range(len(d.warning)) if d.warning[i].number
+        }
+        if warnings and not diverged:
+            diverged, reason = True, f"MuJoCo warnings {warnings}"
+        joint_names = [m.joint(j).name for j in range(m.njnt)]
+        actuator_names = [m.actuator(a).name for a in range(m.nu)]
+        return Trajectory(
+            t=t_rec[:rec].copy(), qpos=qpos_rec[:rec].copy(), qvel=qvel_rec[:rec].copy(), ctrl=ctrl_rec[:rec].copy(),
+            controller_ctrl=req_rec[:rec].copy(), joint_names=joint_names, actuator_names=actuator_names,
+            diverged=diverged, divergence_reason=reason, wall_time_s=wall, warnings=warnings,
+        )
+
+
+class _ProgressBar:
+    """A one-line progress bar on stderr (only used when stderr is a terminal)."""
+
+    def __init__(self, duration: float):
+        self.duration = duration
+        self.enabled = sys.stderr.isatty() and duration > 2.0
+        self.t0 = time.perf_counter()
+
+    def update(self, t: float) -> None:
+        if not self.enabled:
+            return
+        frac = min(1.0, t / self.duration)
+        n = int(30 * frac)
+        elapsed = time.perf_counter() - self.t0
+        sys.stderr.write(f"\r  [{'#' * n}{'.' * (30 - n)}] {t:6.2f}/{self.duration:.2f} s sim, {elapsed:5.1f} s wall")
+        sys.stderr.flush()
+
+    def close(self, t: float) -> None:
+        if self.enabled:
+            self.update(t)
+            sys.stderr.write("\n")
+            sys.stderr.flush()
