@@ -25,6 +25,8 @@ class RobotSpec(abc.ABC):
     qpos_labels: tuple[str, ...] = ()
     qvel_labels: tuple[str, ...] = ()
     ctrl_labels: tuple[str, ...] = ()
+    #: qvel indices of the wheel rates
+    wheel_dofs: tuple[int, ...] = ()
 
     @abc.abstractmethod
     def default_params_path(self) -> Path:
@@ -65,3 +67,11 @@ class RobotSpec(abc.ABC):
     @abc.abstractmethod
     def linearize(self, params: Params) -> dict:
         """See the class docstring."""
+
+    @abc.abstractmethod
+    def summary_details(self, params: Params, trajectory) -> dict:
+        """Robot-specific entries added to ``summary.json``."""
+
+    @abc.abstractmethod
+    def log_series(self, params: Params, trajectory) -> dict:
+        """Plot panels for the rerun log: ``{panel title: {line name: (N,) array}}``."""

@@ -20,6 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
+from cubli_mj import quaternion as quat
 from cubli_mj.params import ParamError, Params
 from cubli_mj.robot import RobotSpec
 from cubli_mj.robots.cubli import plant as plant_mod
@@ -94,6 +95,7 @@ class CubliSpec(RobotSpec):
     qpos_labels = ("q_w", "q_x", "q_y", "q_z", "theta_1", "theta_2", "theta_3")
     qvel_labels = ("omega_x", "omega_y", "omega_z", "omega_1", "omega_2", "omega_3")
     ctrl_labels = ("tau_1", "tau_2", "tau_3")
+    wheel_dofs = (3, 4, 5)
 
     def default_params_path(self) -> Path:
         return plant_mod.DEFAULT_PARAMS
@@ -161,6 +163,36 @@ class CubliSpec(RobotSpec):
         from cubli_mj.robots.cubli import crosscheck
 
         return crosscheck.linearization_report(params)
+
+    def summary_details(self, params: Params, trajectory) -> dict:
+        from controllers.cubli.gains import PlantConstants
+
+        c = params.controller
+        consts = PlantConstants.of(CubliPlant.from_params(params), c.gain_model)
+        q_r = reference_quaternion(params)
+        return {
+            "reference": c.reference,
+            "reference_quaternion": [float(v) for v in q_r],
+            "gain_model": c.gain_model,
+            "omega_n0_rad_s": consts.omega_n0,
+            "final_attitude_error_deg": math.degrees(quat.angle_between(trajectory.qpos[-1, :4], q_r)),
+            "friction": bool(params.friction.enabled),
+        }
+
+    def log_series(self, params: Params, trajectory) -> dict:
+        q_r = reference_quaternion(params)
+        q = trajectory.qpos[:, :4]
+        # q_e = q-bar o q_r (6.5) for every sample
+        q_e = np.array([quat.multiply(quat.conjugate(qk), q_r) for qk in q])
+        tilt = np.degrees([cubli_tilt_rad(qk) for qk in q])
+        w, tau = trajectory.qvel, trajectory.ctrl
+        return {
+            "tilt [deg]": {"tilt": tilt},
+            "quaternion error q_e": {name: q_e[:, k] for k, name in enumerate(("q_e0", "q_e1", "q_e2", "q_e3"))},
+            "body rates [rad/s]": {name: w[:, k] for k, name in enumerate(("omega_x", "omega_y", "omega_z"))},
+            "wheel speeds [rad/s]": {f"omega_{k + 1}": w[:, 3 + k] for k in range(3)},
+            "motor torques [N m]": {f"tau_{k + 1}": tau[:, k] for k in range(3)},
+        }
 
 
 ROBOT = CubliSpec()

@@ -1,0 +1,209 @@
+"""The ``cubli-mj`` command line: simulate, build, linearize, crosscheck, bench.
+
+Exit status: 0 on success, 1 when a simulation diverged or a check failed, 2 on bad input (one line on
+stderr naming the offending file, key or value).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from cubli_mj.params import ParamError
+
+GENERATED = Path(__file__).resolve().parents[1] / "models" / "generated"
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line (and exit status 2)."""
+
+    def error(self, message: str):
+        sys.stderr.write(f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def _robot_names() -> list[str]:
+    from cubli_mj.robots import ROBOTS
+
+    return list(ROBOTS)
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="cubli-mj", description=__doc__.splitlines()[0],
+                formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    robots = ", ".join(_robot_names())
+
+    s = sub.add_parser("simulate", help="run a controlled simulation and write summary.json, trajectory.npz, run.rrd",
+                       description="Run ROBOT under a controller from a tilted start. Writes DIR/summary.json, "
+                                   "DIR/trajectory.npz and DIR/run.rrd (a rerun log; open it with `rerun DIR/run.rrd`).")
+    s.add_argument("robot", help=f"robot name ({robots})")
+    s.add_argument("--controller", help="control law (default: the robot's first; cubli: nonlinear, "
+                                        "nonlinear-angle, nonlinear-attitude, linear, none)")
+    s.add_argument("--duration", type=float, metavar="S", help="simulated time [s] (default: 5 for the cubli)")
+    s.add_argument("--tilt", type=float, default=10.0, metavar="DEG",
+                   help="initial tilt from upright [deg], about the horizontal axis e_u of (4.139) (default 10)")
+    s.add_argument("--seed", type=int, default=0, metavar="N",
+                   help="seed of the run's random generator (noise, disturbances); same seed, same run (default 0)")
+    s.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
+    s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a parameter, e.g. --set controller.alpha=0.3 --set friction.enabled=false "
+                        "(repeatable; keys are section.key of the parameter file, units as there)")
+    s.add_argument("--out", type=Path, metavar="DIR", help="output directory (default runs/<robot>-<controller>)")
+    s.add_argument("--no-rerun", action="store_true", help="do not write run.rrd")
+
+    b = sub.add_parser("build", help="write the generated MJCF or URDF model",
+                       description="Build a robot's model from its parameter file. With --all, regenerate every "
+                                   "file under models/generated/.")
+    b.add_argument("robot", nargs="?", help=f"robot name ({robots})")
+    b.add_argument("--all", action="store_true", help="regenerate models/generated/ for every robot")
+    b.add_argument("--format", choices=("mjcf", "urdf"), default="mjcf", help="model format (default mjcf)")
+    b.add_argument("-o", "--output", type=Path, metavar="FILE", help="write here instead of stdout")
+    b.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
+    b.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
+
+    for name, text in (("linearize", "open-loop A, B and eigenvalues at upright: MuJoCo, analytic and the seed"),
+                       ("crosscheck", "the cross-check triangle: MuJoCo vs analytic model vs the seed's numbers")):
+        c = sub.add_parser(name, help=text, description=text.capitalize() + ".")
+        c.add_argument("robot", help=f"robot name ({robots})")
+        c.add_argument("--json", action="store_true", help="print JSON instead of a table")
+        c.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
+        c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
+
+    k = sub.add_parser("bench", help="wall time of a controlled simulation against bare mj_step",
+                       description="Time bare mj_step and the controlled simulation on the same model, side by "
+                                   "side in one run, and report the overhead ratio and the realtime factor.")
+    k.add_argument("robot", nargs="?", default="cubli", help=f"robot name ({robots}; default cubli)")
+    k.add_argument("--controller", help="control law (default: the robot's first)")
+    k.add_argument("--duration", type=float, default=10.0, metavar="S", help="simulated time per repeat [s]")
+    k.add_argument("--repeats", type=int, default=3, metavar="N", help="repeats; the best is reported (default 3)")
+    k.add_argument("--json", action="store_true", help="print JSON")
+    k.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
+    return p
+
+
+def _load(args):
+    from cubli_mj.robots import get_robot
+
+    robot = get_robot(args.robot)
+    params = robot.load_params(getattr(args, "params", None), args.set)
+    return robot, params
+
+
+def _print_summary(s: dict, out: Path | None) -> None:
+    settle = "never" if s["settling_time_s"] is None else f"{s['settling_time_s']:.3f} s"
+    lines = [
+        f"{s['robot']} / {s['controller']}: {s['simulated_s']:.2f} s simulated"
+        + (f" (stopped: {s['divergence_reason']})" if s["diverged"] else ""),
+        f"  tilt          {s['initial_tilt_deg']:.3f} deg -> {s['final_tilt_deg']:.4f} deg (max {s['max_tilt_deg']:.3f} deg)",
+        f"  settling      {settle} (band {s['settling_band_deg']:.3f} deg)",
+        f"  torque        max |tau| {s['max_abs_torque_Nm']:.4f} N m",
+        f"  wheels        max |omega| {s['max_abs_wheel_speed_rad_s']:.2f} rad/s, final "
+        + ", ".join(f"{v:.3f}" for v in s["final_wheel_speed_rad_s"]) + " rad/s",
+        f"  timing        {s['wall_time_s']:.2f} s wall, {s['realtime_factor']:.0f}x realtime "
+        f"(dt {s['timestep_s'] * 1e3:g} ms {s['integrator']}, control {s['control_rate_hz']:g} Hz)",
+        f"  diverged      {'YES' if s['diverged'] else 'no'}",
+    ]
+    if out is not None:
+        lines.append(f"  written       {out}/summary.json, trajectory.npz" + (", run.rrd" if (out / 'run.rrd').exists() else ""))
+    print("\n".join(lines))
+
+
+def cmd_simulate(args) -> int:
+    from cubli_mj import run
+
+    robot, params = _load(args)
+    controller = args.controller or robot.controllers[0]
+    if controller not in robot.controllers:
+        raise ParamError(f"unknown controller {controller!r} for the {robot.name}; allowed: {', '.join(robot.controllers)}")
+    duration = robot.default_duration_s if args.duration is None else args.duration
+    out = args.out if args.out is not None else Path("runs") / f"{robot.name}-{controller}"
+    result = run.simulate(robot, params, controller, duration, args.tilt, args.seed, args.set, out,
+                          rerun=not args.no_rerun, progress=True)
+    _print_summary(result.summary, out)
+    return EXIT_FAILED if result.summary["diverged"] else EXIT_OK
+
+
+def cmd_build(args) -> int:
+    from cubli_mj.robots import ROBOTS, get_robot
+
+    if args.all:
+        if args.robot or args.output:
+            raise ParamError("build --all takes no ROBOT and no -o (it writes every file under models/generated/)")
+        GENERATED.mkdir(parents=True, exist_ok=True)
+        for name in ROBOTS:
+            robot = get_robot(name)
+            params = robot.load_params()
+            for suffix, text in (("xml", robot.mjcf_xml(params)), ("urdf", robot.urdf_xml(params))):
+                path = GENERATED / f"{name}.{suffix}"
+                path.write_text(text)
+                print(f"wrote {path}")
+        return EXIT_OK
+    if not args.robot:
+        raise ParamError("build needs a ROBOT (or --all)")
+    robot, params = _load(args)
+    text = robot.mjcf_xml(params) if args.format == "mjcf" else robot.urdf_xml(params)
+    if args.output:
+        args.output.write_text(text)
+        print(f"wrote {args.output}")
+    else:
+        sys.stdout.write(text)
+    return EXIT_OK
+
+
+def cmd_linearize(args) -> int:
+    robot, params = _load(args)
+    report = robot.linearize(params)
+    if args.json:
+        print(json.dumps(report["json"], indent=2))
+    else:
+        print(report["text"])
+    return EXIT_OK
+
+
+def cmd_crosscheck(args) -> int:
+    from cubli_mj.checks import format_table
+
+    robot, params = _load(args)
+    results = robot.crosscheck(params)
+    if args.json:
+        print(json.dumps({"robot": robot.name, "passed": all(r.passed for r in results),
+                          "checks": [r.as_dict() for r in results]}, indent=2))
+    else:
+        print(format_table(results))
+    return EXIT_OK if all(r.passed for r in results) else EXIT_FAILED
+
+
+def cmd_bench(args) -> int:
+    from cubli_mj import bench
+
+    robot, params = _load(args)
+    if not (math.isfinite(args.duration) and args.duration > 0) or args.repeats < 1:
+        raise ParamError("bench: --duration must be > 0 s and --repeats >= 1")
+    report = bench.run(robot, params, args.controller or robot.controllers[0], args.duration, args.repeats)
+    print(json.dumps(report, indent=2) if args.json else bench.format_report(report))
+    return EXIT_OK
+
+
+COMMANDS = {"simulate": cmd_simulate, "build": cmd_build, "linearize": cmd_linearize,
+            "crosscheck": cmd_crosscheck, "bench": cmd_bench}
+
+
+def main(argv=None) -> int:
+    args = _build_parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except ParamError as exc:
+        sys.stderr.write(f"cubli-mj: error: {exc}\n")
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        sys.stderr.write("cubli-mj: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

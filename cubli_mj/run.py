@@ -1,0 +1,146 @@
+"""One simulation run from the CLI's point of view: build, simulate, summarize, write the artefacts.
+
+Artefacts in the output directory: ``trajectory.npz``, ``run.rrd`` (unless disabled) and ``summary.json``.
+Each is written to a temporary file in the same directory and renamed into place, ``summary.json`` last, so
+an interrupted run never leaves a file that looks complete, and files of the user's other than these three
+are never touched.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from cubli_mj.params import ParamError
+from cubli_mj.simulation import Trajectory
+
+
+@dataclass
+class RunResult:
+    summary: dict
+    trajectory: Trajectory
+    out_dir: Path | None
+
+
+def settling_time(t: np.ndarray, tilt_deg: np.ndarray, band_deg: float) -> float | None:
+    """Earliest time after which the tilt stays within ``band_deg`` until the end; None if it ends outside."""
+    outside = np.nonzero(tilt_deg > band_deg)[0]
+    if len(outside) == 0:
+        return float(t[0])
+    if outside[-1] == len(t) - 1:
+        return None
+    return float(t[outside[-1] + 1])
+
+
+def summarize(robot, params, controller, traj: Trajectory, requested_duration: float, tilt_deg0: float,
+              seed: int, overrides: Sequence[str]) -> dict:
+    """The run's ``summary.json`` (the design card's required keys, then details)."""
+    tilt = np.degrees([robot.tilt_rad(q) for q in traj.qpos])
+    wheel = traj.qvel[:, robot.wheel_dofs]
+    band = max(0.02 * abs(tilt[0]), 0.1)
+    simulated = float(traj.t[-1] - traj.t[0]) if len(traj.t) > 1 else 0.0
+    summary = {
+        "robot": robot.name,
+        "controller": controller.name,
+        "duration_s": requested_duration,
+        "timestep_s": float(params.simulation.timestep),
+        "control_rate_hz": float(params.controller.rate_hz),
+        "initial_tilt_deg": float(tilt[0]),
+        "final_tilt_deg": float(tilt[-1]),
+        "max_tilt_deg": float(tilt.max()),
+        "settling_time_s": settling_time(traj.t, tilt, band),
+        "max_abs_torque_Nm": float(np.abs(traj.ctrl).max()),
+        "max_abs_wheel_speed_rad_s": float(np.abs(wheel).max()),
+        "final_wheel_speed_rad_s": [float(v) for v in wheel[-1]],
+        "diverged": bool(traj.diverged),
+        "wall_time_s": float(traj.wall_time_s),
+        "realtime_factor": simulated / traj.wall_time_s if traj.wall_time_s > 0 else None,
+        # details
+        "divergence_reason": traj.divergence_reason,
+        "simulated_s": simulated,
+        "settling_band_deg": band,
+        "requested_tilt_deg": tilt_deg0,
+        "integrator": params.simulation.integrator,
+        "seed": seed,
+        "params_file": params.source.split(" + ")[0],
+        "overrides": list(overrides),
+        "mujoco_warnings": traj.warnings,
+        "samples": int(len(traj.t)),
+    }
+    gains = getattr(controller, "gains", None)
+    if gains is not None:
+        summary["gains"] = gains.as_dict()
+    summary.update(robot.summary_details(params, traj))
+    return summary
+
+
+def _atomic_write(path: Path, write) -> None:
+    """Call ``write(tmp_path)`` and rename the result onto ``path``; nothing is left behind on failure."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the user's usual permissions
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_artifacts(out: Path, robot, params, sim, traj: Trajectory, summary: dict, rerun: bool) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    tilt = np.degrees([robot.tilt_rad(q) for q in traj.qpos])
+
+    def write_npz(tmp: Path) -> None:
+        with open(tmp, "wb") as f:
+            np.savez_compressed(
+                f, t=traj.t, qpos=traj.qpos, qvel=traj.qvel, ctrl=traj.ctrl, ctrl_requested=traj.controller_ctrl,
+                tilt_deg=tilt, joint_names=np.array(traj.joint_names), actuator_names=np.array(traj.actuator_names),
+                qpos_labels=np.array(robot.qpos_labels), qvel_labels=np.array(robot.qvel_labels),
+                ctrl_labels=np.array(robot.ctrl_labels),
+            )
+
+    _atomic_write(out / "trajectory.npz", write_npz)
+    if rerun:
+        from cubli_mj import rerun_log
+
+        series = robot.log_series(params, traj)
+        title = f"{robot.name} / {summary['controller']}"
+        _atomic_write(out / "run.rrd", lambda tmp: rerun_log.write_rrd(tmp, sim.model, traj, series, title))
+
+    def write_summary(tmp: Path) -> None:
+        tmp.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
+
+    _atomic_write(out / "summary.json", write_summary)
+
+
+def simulate(robot, params, controller_name: str, duration: float, tilt_deg: float, seed: int,
+             overrides: Sequence[str] = (), out: Path | None = None, rerun: bool = True,
+             progress: bool = False) -> RunResult:
+    """Run ``controller_name`` on ``robot`` from ``tilt_deg`` for ``duration`` seconds."""
+    if not (math.isfinite(duration) and duration > 0):
+        raise ParamError(f"--duration {duration}: must be a finite number of seconds > 0")
+    limit = params.simulation.divergence_tilt_deg
+    if not (math.isfinite(tilt_deg) and abs(tilt_deg) < limit):
+        raise ParamError(f"--tilt {tilt_deg}: must be a finite angle with |tilt| < {limit:g} deg "
+                         "(simulation.divergence_tilt_deg)")
+    rng = np.random.default_rng(seed)
+    controller = robot.make_controller(controller_name, params)
+    sim = robot.make_simulation(params, controller)
+    qpos, qvel = robot.initial_state(params, tilt_deg, rng)
+    sim.set_state(qpos, qvel)
+    traj = sim.run(duration, progress=progress)
+    summary = summarize(robot, params, controller, traj, duration, tilt_deg, seed, overrides)
+    if out is not None:
+        write_artifacts(Path(out), robot, params, sim, traj, summary, rerun)
+    return RunResult(summary, traj, Path(out) if out is not None else None)

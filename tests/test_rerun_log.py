@@ -1,0 +1,223 @@
+"""cubli_mj.rerun_log: the .rrd of a run, read back with rerun's own chunk reader."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pyarrow as pa
+import pytest
+import rerun as rr
+
+from cubli_mj import rerun_log
+from cubli_mj.robots import get_robot
+from cubli_mj.simulation import Trajectory
+
+DURATION_S = 0.5
+TITLE = "cubli, nonlinear, 10 deg"
+PANELS = {
+    "tilt [deg]": "tilt_deg",
+    "body rates [rad/s]": "body_rates_rad_s",
+    "wheel speeds [rad/s]": "wheel_speeds_rad_s",
+    "torques [N m]": "torques_n_m",
+}
+
+
+def read_chunks(path) -> dict[str, list]:
+    """Every chunk of the file's recording, by entity path."""
+    chunks: dict[str, list] = {}
+    for chunk in rr.chunk.RrdReader(path).stream():
+        chunks.setdefault(chunk.entity_path, []).append(chunk)
+    return chunks
+
+
+def _values(column: pa.Array) -> np.ndarray:
+    """One component per row (a list of one scalar or one fixed-size vector) as an (n,) or (n, k) array."""
+    flat = column.flatten()
+    if pa.types.is_fixed_size_list(flat.type):
+        return flat.flatten().to_numpy().reshape(len(flat), flat.type.list_size)
+    return flat.to_numpy(zero_copy_only=False)
+
+
+def temporal(chunks, entity: str, component: str) -> tuple[np.ndarray, np.ndarray]:
+    """(sim_time [s], values) of ``component`` of ``entity`` over all its temporal chunks, in time order."""
+    batches = [c.to_record_batch() for c in chunks[entity] if not c.is_static]
+    batches = [b for b in batches if component in b.schema.names]
+    times = np.concatenate([b.column(rerun_log.TIMELINE).to_numpy() / np.timedelta64(1, "s") for b in batches])
+    values = np.concatenate([_values(b.column(component)) for b in batches])
+    order = np.argsort(times, kind="stable")
+    return times[order], values[order]
+
+
+def static(chunks, entity: str, component: str) -> np.ndarray:
+    """The static value of ``component`` of ``entity``."""
+    for chunk in chunks[entity]:
+        batch = chunk.to_record_batch()
+        if chunk.is_static and component in batch.schema.names:
+            return _values(batch.column(component))[0]
+    raise KeyError(f"{entity} has no static {component}")
+
+
+def cubli_series(robot, tr: Trajectory) -> dict[str, dict[str, np.ndarray]]:
+    return {
+        "tilt [deg]": {"tilt": np.degrees([robot.tilt_rad(q) for q in tr.qpos])},
+        "body rates [rad/s]": {n: tr.qvel[:, i] for i, n in enumerate(("omega_x", "omega_y", "omega_z"))},
+        "wheel speeds [rad/s]": {n: tr.qvel[:, 3 + i] for i, n in enumerate(("omega_1", "omega_2", "omega_3"))},
+        "torques [N m]": {n: tr.ctrl[:, i] for i, n in enumerate(("tau_1", "tau_2", "tau_3"))},
+    }
+
+
+@pytest.fixture(scope="module")
+def cubli_run():
+    robot = get_robot("cubli")
+    params = robot.load_params()
+    sim = robot.make_simulation(params, robot.make_controller("nonlinear", params))
+    qpos, qvel = robot.initial_state(params, 10.0, None)
+    sim.set_state(qpos, qvel)
+    tr = sim.run(DURATION_S)
+    return sim.model, tr, cubli_series(robot, tr)
+
+
+@pytest.fixture(scope="module")
+def cubli_rrd(cubli_run, tmp_path_factory):
+    model, tr, series = cubli_run
+    path = tmp_path_factory.mktemp("rrd") / "run.rrd"
+    rerun_log.write_rrd(path, model, tr, series, TITLE)
+    return path
+
+
+def test_entity_layout(cubli_run, cubli_rrd):
+    model, _, series = cubli_run
+    chunks = read_chunks(cubli_rrd)
+    bodies = [f"/world/{model.body(b).name}" for b in range(1, model.nbody)]
+    assert bodies == ["/world/cubli", "/world/wheel_1", "/world/wheel_2", "/world/wheel_3"]
+    geoms = ["/world/floor/floor", "/world/cubli/structure", "/world/cubli/pivot_vertex"] + [
+        f"/world/wheel_{i}/wheel_{i}_{part}" for i in (1, 2, 3) for part in ("disc", "spoke")
+    ]
+    lines = [f"/plots/{PANELS[panel]}/{line}" for panel, panel_lines in series.items() for line in panel_lines]
+    for entity in ["/world", *bodies, *geoms, *lines]:
+        assert entity in chunks, entity
+    assert static(chunks, "/plots/body_rates_rad_s/omega_y", "SeriesLines:names") == "omega_y"
+    assert static(chunks, "/world/wheel_2/wheel_2_disc", "Cylinders3D:lengths") == pytest.approx(0.005)
+    reader = rr.chunk.RrdReader(cubli_rrd)
+    assert [r.application_id for r in reader.recordings()] == ["cubli-mj"]
+    assert len(reader.blueprints()) == 1
+    assert static(chunks, "/__properties", "RecordingInfo:name") == TITLE
+
+
+def test_every_sample_is_plotted(cubli_run, cubli_rrd):
+    _, tr, series = cubli_run
+    n = len(tr.t)
+    assert n == round(DURATION_S * 1000) + 1
+    t, tilt = temporal(read_chunks(cubli_rrd), "/plots/tilt_deg/tilt", "Scalars:scalars")
+    assert len(tilt) == n
+    np.testing.assert_allclose(t, tr.t, atol=1e-9)
+    np.testing.assert_array_equal(tilt, series["tilt [deg]"]["tilt"])
+
+
+def test_scene_is_subsampled_and_posed_by_mujoco(cubli_run, cubli_rrd):
+    model, tr, _ = cubli_run
+    frames = rerun_log.frame_indices(tr.t)
+    assert len(frames) == int(DURATION_S * rerun_log.MAX_SCENE_FPS) + 1  # 1 kHz samples: one per 1/60 s
+    chunks = read_chunks(cubli_rrd)
+    t, translation = temporal(chunks, "/world/wheel_1", "Transform3D:translation")
+    _, quaternion = temporal(chunks, "/world/wheel_1", "Transform3D:quaternion")
+    assert len(t) == len(frames)
+    np.testing.assert_allclose(t, tr.t[frames], atol=1e-9)
+    data = mujoco.MjData(model)
+    wheel = model.body("wheel_1").id
+    for k in (0, len(frames) // 2, len(frames) - 1):
+        data.qpos[:] = tr.qpos[frames[k]]
+        mujoco.mj_kinematics(model, data)
+        np.testing.assert_allclose(translation[k], data.xpos[wheel], atol=1e-6)  # rerun stores float32
+        w, x, y, z = data.xquat[wheel]
+        np.testing.assert_allclose(quaternion[k], [x, y, z, w], atol=1e-6)
+
+
+def test_no_partial_file_is_left(cubli_rrd):
+    assert sorted(p.name for p in cubli_rrd.parent.iterdir()) == ["run.rrd"]
+
+
+def test_a_bad_series_leaves_the_previous_file_untouched(cubli_run, tmp_path):
+    model, tr, series = cubli_run
+    path = tmp_path / "run.rrd"
+    rerun_log.write_rrd(path, model, tr, series, TITLE)
+    before = path.read_bytes()
+    with pytest.raises(ValueError, match="tilt"):
+        rerun_log.write_rrd(path, model, tr, {"tilt [deg]": {"tilt": np.zeros(3)}}, TITLE)
+    with pytest.raises(ValueError, match="both map"):
+        rerun_log.write_rrd(path, model, tr, {"a b": {}, "a-b": {}}, TITLE)
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["run.rrd"]
+
+
+def test_a_failure_while_logging_removes_the_partial_file(cubli_run, tmp_path, monkeypatch):
+    model, tr, series = cubli_run
+
+    def fail(*args):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(rerun_log, "_log_series", fail)
+    with pytest.raises(RuntimeError, match="disk full"):
+        rerun_log.write_rrd(tmp_path / "run.rrd", model, tr, series, TITLE)
+    assert list(tmp_path.iterdir()) == []
+
+
+SHAPES_XML = """
+<mujoco>
+  <asset>
+    <mesh name="tetra" vertex="0 0 0  0.1 0 0  0 0.1 0  0 0 0.1"/>
+    <hfield name="terrain" nrow="2" ncol="2" size="1 1 0.1 0.1"/>
+  </asset>
+  <worldbody>
+    <geom name="ground" type="plane" size="0 0 1"/>
+    <geom name="terrain" type="hfield" hfield="terrain"/>
+    <body name="rig" pos="0 0 1">
+      <freejoint/>
+      <geom name="box" type="box" size="0.1 0.2 0.3"/>
+      <geom name="rod" type="cylinder" size="0.05 0.4" pos="0 0 0.5" euler="0 90 0"/>
+      <geom name="pill" type="capsule" size="0.05 0.2"/>
+      <geom name="ball" type="sphere" size="0.1" rgba="1 0 0 0.5"/>
+      <geom name="egg" type="ellipsoid" size="0.1 0.2 0.3"/>
+      <geom name="tetra" type="mesh" mesh="tetra"/>
+      <geom name="collision_only" type="box" size="0.1 0.1 0.1" group="3"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def test_every_drawable_geom_type(tmp_path):
+    model = mujoco.MjModel.from_xml_string(SHAPES_XML)
+    t = np.arange(250) / 250.0  # 1 s at 250 Hz
+    qpos = np.tile(model.qpos0, (len(t), 1))
+    qpos[:, 0] = t  # the rig slides along x
+    tr = Trajectory(t=t, qpos=qpos, qvel=np.zeros((len(t), model.nv)), ctrl=np.zeros((len(t), 0)),
+                    controller_ctrl=np.zeros((len(t), 0)), joint_names=[""], actuator_names=[], diverged=False,
+                    divergence_reason="", wall_time_s=0.0)
+    path = tmp_path / "shapes.rrd"
+    with pytest.warns(UserWarning, match="terrain"):
+        rerun_log.write_rrd(path, model, tr, {"x [m]": {"x": t}}, "shapes", application_id="shapes-test")
+    chunks = read_chunks(path)
+    assert static(chunks, "/world/floor/ground", "Boxes3D:half_sizes")[:2] == pytest.approx([model.stat.extent] * 2)
+    assert static(chunks, "/world/rig/box", "Boxes3D:half_sizes") == pytest.approx([0.1, 0.2, 0.3])
+    assert static(chunks, "/world/rig/rod", "Cylinders3D:lengths") == pytest.approx(0.8)
+    assert static(chunks, "/world/rig/rod", "Cylinders3D:radii") == pytest.approx(0.05)
+    np.testing.assert_allclose(static(chunks, "/world/rig/rod", "Transform3D:quaternion"),
+                               [0.0, np.sqrt(0.5), 0.0, np.sqrt(0.5)], atol=1e-6)
+    assert static(chunks, "/world/rig/pill", "Capsules3D:lengths") == pytest.approx(0.4)
+    assert static(chunks, "/world/rig/ball", "Ellipsoids3D:half_sizes") == pytest.approx([0.1] * 3)
+    assert static(chunks, "/world/rig/egg", "Ellipsoids3D:half_sizes") == pytest.approx([0.1, 0.2, 0.3])
+    assert len(static(chunks, "/world/rig/tetra", "Mesh3D:triangle_indices")) == 3
+    assert "/world/floor/terrain" not in chunks and "/world/rig/collision_only" not in chunks
+    times, x = temporal(chunks, "/world/rig", "Transform3D:translation")
+    assert len(times) == 60
+    np.testing.assert_allclose(x[:, 0], t[rerun_log.frame_indices(t)], atol=1e-6)
+
+
+def test_frame_indices_hold_the_frame_rate_on_uneven_sampling():
+    rng = np.random.default_rng(0)
+    t = np.cumsum(rng.uniform(1e-4, 4e-2, size=2000))
+    frames = rerun_log.frame_indices(t, max_fps=30.0)
+    assert frames[0] == 0
+    assert np.all(np.diff(np.floor((t[frames] - t[0]) * 30.0)) >= 1)  # never two frames in one 1/30 s interval
+    assert len(frames) <= (t[-1] - t[0]) * 30.0 + 1
