@@ -1,0 +1,75 @@
+"""``cubli-mj bench``: the wall time of a controlled simulation against bare ``mj_step`` on the same model,
+measured side by side in one process (best of N repeats, so background load inflates neither side).
+
+The design's target (design.md, "Performance budget"): controlled <= 1.3x bare, and >= 150x realtime.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+
+import mujoco
+
+TARGET_OVERHEAD = 1.3
+TARGET_REALTIME = 150.0
+
+
+def run(robot, params, controller_name: str, duration: float, repeats: int) -> dict:
+    controller = robot.make_controller(controller_name, params)
+    sim = robot.make_simulation(params, controller)
+    qpos, qvel = robot.initial_state(params, 10.0, None)
+    model = sim.model
+    steps = int(round(duration / model.opt.timestep))
+    bare, bare_loop, controlled = [], [], []
+    for _ in range(repeats):
+        data = mujoco.MjData(model)
+        data.qpos[:], data.qvel[:] = qpos, qvel
+        t0 = time.perf_counter()
+        mujoco.mj_step(model, data, nstep=steps)
+        bare.append(time.perf_counter() - t0)
+        data.qpos[:], data.qvel[:] = qpos, qvel
+        data.time = 0.0
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            mujoco.mj_step(model, data)
+        bare_loop.append(time.perf_counter() - t0)
+        sim.set_state(qpos, qvel)
+        traj = sim.run(duration)
+        if traj.diverged:
+            raise RuntimeError(f"bench run diverged: {traj.divergence_reason}")
+        controlled.append(traj.wall_time_s)
+    best_bare, best_loop, best_ctl = min(bare), min(bare_loop), min(controlled)
+    return {
+        "robot": robot.name, "controller": controller_name, "duration_s": duration, "repeats": repeats,
+        "timestep_s": model.opt.timestep, "integrator": params.simulation.integrator,
+        "control_rate_hz": params.controller.rate_hz, "record_rate_hz": params.simulation.record_rate_hz,
+        "bare_mj_step_s": best_bare, "bare_python_loop_s": best_loop, "controlled_s": best_ctl,
+        "us_per_step": {"bare": best_bare / steps * 1e6, "bare_python_loop": best_loop / steps * 1e6,
+                        "controlled": best_ctl / steps * 1e6},
+        "overhead_ratio": best_ctl / best_bare, "realtime_factor": duration / best_ctl,
+        "targets": {"overhead_ratio_max": TARGET_OVERHEAD, "realtime_factor_min": TARGET_REALTIME,
+                    "overhead_met": best_ctl / best_bare <= TARGET_OVERHEAD,
+                    "realtime_met": duration / best_ctl >= TARGET_REALTIME},
+        "machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
+                    "python": platform.python_version(), "mujoco": mujoco.__version__},
+    }
+
+
+def format_report(r: dict) -> str:
+    u = r["us_per_step"]
+    t = r["targets"]
+    return "\n".join([
+        f"{r['robot']} / {r['controller']}: {r['duration_s']:g} s simulated, dt {r['timestep_s'] * 1e3:g} ms "
+        f"{r['integrator']}, control {r['control_rate_hz']:g} Hz, best of {r['repeats']}",
+        f"  bare mj_step (C loop)     {r['bare_mj_step_s']:.3f} s  ({u['bare']:.2f} us/step)",
+        f"  bare mj_step (Python)     {r['bare_python_loop_s']:.3f} s  ({u['bare_python_loop']:.2f} us/step)",
+        f"  controlled simulation     {r['controlled_s']:.3f} s  ({u['controlled']:.2f} us/step)",
+        f"  overhead ratio            {r['overhead_ratio']:.2f}x  (target <= {t['overhead_ratio_max']}: "
+        f"{'met' if t['overhead_met'] else 'NOT met'})",
+        f"  realtime factor           {r['realtime_factor']:.0f}x  (target >= {t['realtime_factor_min']:g}: "
+        f"{'met' if t['realtime_met'] else 'NOT met'})",
+        f"  machine                   {r['machine']['cores']} cores, {r['machine']['cpu']}, Python "
+        f"{r['machine']['python']}, MuJoCo {r['machine']['mujoco']}",
+    ])

@@ -1,0 +1,139 @@
+"""The CLI's stable interface (design.md): artefacts, keys, exit statuses and one-line errors."""
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cubli_mj.cli import main
+from cubli_mj.robots.cubli import plant
+
+REQUIRED_SUMMARY_KEYS = {
+    "robot", "controller", "duration_s", "timestep_s", "control_rate_hz", "initial_tilt_deg", "final_tilt_deg",
+    "max_tilt_deg", "settling_time_s", "max_abs_torque_Nm", "max_abs_wheel_speed_rad_s", "final_wheel_speed_rad_s",
+    "diverged", "wall_time_s", "realtime_factor",
+}
+
+
+def run_cli(capsys, *argv):
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # argparse usage errors
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_simulate_writes_the_three_artefacts(tmp_path, capsys):
+    code, out, err = run_cli(capsys, "simulate", "cubli", "--duration", "1", "--out", str(tmp_path))
+    assert code == 0, err
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert REQUIRED_SUMMARY_KEYS <= set(summary)
+    assert summary["robot"] == "cubli" and summary["controller"] == "nonlinear" and not summary["diverged"]
+    assert summary["initial_tilt_deg"] == pytest.approx(10.0)
+    traj = np.load(tmp_path / "trajectory.npz")
+    n = len(traj["t"])
+    assert n == 1001
+    assert traj["qpos"].shape == (n, 7) and traj["qvel"].shape == (n, 6) and traj["ctrl"].shape == (n, 3)
+    assert traj["tilt_deg"].shape == (n,)
+    assert list(traj["joint_names"]) == ["pivot", "wheel_1", "wheel_2", "wheel_3"]
+    assert list(traj["actuator_names"]) == ["motor_1", "motor_2", "motor_3"]
+    assert (tmp_path / "run.rrd").stat().st_size > 0
+    assert not list(tmp_path.glob("*.partial"))
+    assert "cubli / nonlinear" in out and "realtime" in out
+
+
+def test_simulate_is_deterministic_and_leaves_other_files_alone(tmp_path, capsys):
+    keep = tmp_path / "notes.txt"
+    keep.write_text("mine")
+    for sub in ("a", "b"):
+        (tmp_path / sub).mkdir()
+        shutil.copy(keep, tmp_path / sub / "notes.txt")
+        code, _, err = run_cli(capsys, "simulate", "cubli", "--duration", "0.3", "--seed", "7", "--no-rerun",
+                               "--out", str(tmp_path / sub))
+        assert code == 0, err
+        assert (tmp_path / sub / "notes.txt").read_text() == "mine"
+        assert not (tmp_path / sub / "run.rrd").exists()
+    a, b = np.load(tmp_path / "a" / "trajectory.npz"), np.load(tmp_path / "b" / "trajectory.npz")
+    assert np.array_equal(a["qpos"], b["qpos"]) and np.array_equal(a["ctrl"], b["ctrl"])
+
+
+def test_a_diverging_run_exits_1_with_its_files(tmp_path, capsys):
+    code, out, _ = run_cli(capsys, "simulate", "cubli", "--controller", "none", "--duration", "3", "--no-rerun",
+                           "--out", str(tmp_path))
+    assert code == 1
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["diverged"] is True and "tilt" in summary["divergence_reason"]
+    assert summary["simulated_s"] < 3.0
+    assert (tmp_path / "trajectory.npz").exists()
+
+
+@pytest.fixture
+def bad_files(tmp_path):
+    base = plant.DEFAULT_PARAMS.read_text()
+
+    def variant(name, old, new):
+        assert old in base
+        path = tmp_path / f"{name}.toml"
+        path.write_text(base.replace(old, new, 1))
+        return path
+
+    return {
+        "missing file": (tmp_path / "absent.toml", "absent.toml"),
+        "unknown key": (variant("unknown", "mass = 0.40 ", "mass = 0.40\ncolour = 1 "), "colour"),
+        "negative mass": (variant("negative", "mass = 0.40 ", "mass = -0.40 "), "mass"),
+        "impossible inertia": (variant("inertia", "repair_transverse_inertia = true",
+                                       "repair_transverse_inertia = false"), "inertia_axial"),
+        "nan": (variant("nan", "side_length = 0.15 ", "side_length = nan "), "side_length"),
+    }
+
+
+@pytest.mark.parametrize("case", ["missing file", "unknown key", "negative mass", "impossible inertia", "nan"])
+def test_bad_parameter_files_exit_2_with_one_line(bad_files, case, tmp_path, capsys):
+    path, key = bad_files[case]
+    code, out, err = run_cli(capsys, "simulate", "cubli", "--params", str(path), "--out", str(tmp_path / "o"))
+    assert code == 2
+    assert err.count("\n") == 1 and key in err and str(path.name) in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["simulate", "pendulum9dof"], "unknown robot 'pendulum9dof'"),
+    (["simulate", "cubli", "--controller", "pid"], "unknown controller 'pid'"),
+    (["simulate", "cubli", "--set", "wheel.mass=-2"], "--set wheel.mass"),
+    (["simulate", "cubli", "--tilt", "nan"], "--tilt"),
+    (["simulate", "cubli", "--duration", "-1"], "--duration"),
+    (["simulate", "cubli", "--duration", "abc"], "--duration"),
+    (["build", "cubli", "--format", "sdf"], "--format"),
+])
+def test_bad_arguments_exit_2_with_one_line(argv, needle, capsys, tmp_path):
+    code, _, err = run_cli(capsys, *argv, *(["--out", str(tmp_path / "o")] if argv[0] == "simulate" else []))
+    assert code == 2
+    assert err.count("\n") == 1 and needle in err and "Traceback" not in err
+
+
+def test_console_script_exit_status_and_message(tmp_path):
+    exe = shutil.which("cubli-mj") or [sys.executable, "-m", "cubli_mj.cli"]
+    cmd = ([exe] if isinstance(exe, str) else exe) + ["simulate", "cubli", "--controller", "lqr"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0 and "unknown controller 'lqr'" in proc.stderr
+
+
+def test_build_prints_mjcf_and_urdf(capsys):
+    code, out, _ = run_cli(capsys, "build", "cubli")
+    assert code == 0 and out.startswith("<mujoco") and 'name="pivot"' in out
+    code, out, _ = run_cli(capsys, "build", "cubli", "--format", "urdf")
+    assert code == 0 and "<robot" in out and 'name="wheel_3"' in out
+
+
+def test_linearize_json(capsys):
+    code, out, _ = run_cli(capsys, "linearize", "cubli", "--json")
+    assert code == 0
+    report = json.loads(out)
+    assert np.array(report["A"]["mujoco"]).shape == (12, 12)
+    assert len(report["eigenvalues"]["mujoco"]) == 12
+    assert report["thesis_5_6_to_5_11"]["omega_n0"] == pytest.approx(11.691, abs=1e-3)
