@@ -33,7 +33,9 @@ def _robot_names() -> list[str]:
 
 
 def _build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="cubli-mj", description=__doc__.splitlines()[0],
+    p = _Parser(prog="cubli-mj",
+                description="Simulate, build, linearize and cross-check reaction-wheel robots in MuJoCo.",
+                epilog="Exit status: 0 success, 1 a simulation diverged or a check failed, 2 bad input.",
                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     robots = ", ".join(_robot_names())
@@ -55,6 +57,8 @@ def _build_parser() -> argparse.ArgumentParser:
                         "(repeatable; keys are section.key of the parameter file, units as there)")
     s.add_argument("--out", type=Path, metavar="DIR", help="output directory (default runs/<robot>-<controller>)")
     s.add_argument("--no-rerun", action="store_true", help="do not write run.rrd")
+    s.add_argument("--no-plot", action="store_true", help="do not write plots.png (tilt, attitude error, rates, "
+                                                          "wheel speeds and torques against time)")
 
     b = sub.add_parser("build", help="write the generated MJCF or URDF model",
                        description="Build a robot's model from its parameter file. With --all, regenerate every "
@@ -94,7 +98,7 @@ def _load(args):
     return robot, params
 
 
-def _print_summary(s: dict, out: Path | None) -> None:
+def _print_summary(s: dict, out: Path | None, written: list[str]) -> None:
     settle = "never" if s["settling_time_s"] is None else f"{s['settling_time_s']:.3f} s"
     lines = [
         f"{s['robot']} / {s['controller']}: {s['simulated_s']:.2f} s simulated"
@@ -109,7 +113,7 @@ def _print_summary(s: dict, out: Path | None) -> None:
         f"  diverged      {'YES' if s['diverged'] else 'no'}",
     ]
     if out is not None:
-        lines.append(f"  written       {out}/summary.json, trajectory.npz" + (", run.rrd" if (out / 'run.rrd').exists() else ""))
+        lines.append(f"  written       {out}/: {', '.join(written)}")
     print("\n".join(lines))
 
 
@@ -123,8 +127,8 @@ def cmd_simulate(args) -> int:
     duration = robot.default_duration_s if args.duration is None else args.duration
     out = args.out if args.out is not None else Path("runs") / f"{robot.name}-{controller}"
     result = run.simulate(robot, params, controller, duration, args.tilt, args.seed, args.set, out,
-                          rerun=not args.no_rerun, progress=True)
-    _print_summary(result.summary, out)
+                          rerun=not args.no_rerun, plot=not args.no_plot, progress=True)
+    _print_summary(result.summary, out, result.written)
     return EXIT_FAILED if result.summary["diverged"] else EXIT_OK
 
 

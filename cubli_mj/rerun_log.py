@@ -25,7 +25,7 @@ Quaternions are MuJoCo's scalar-first ``[w, x, y, z]`` everywhere in this projec
 rerun's ``[x, y, z, w]`` here, at the logging boundary, and nowhere else.
 
 The default blueprint puts a 3D view of ``world`` on the left and one time-series view per panel, stacked,
-on the right. The file is written to ``<path>.partial`` and moved onto ``path`` only once it is complete.
+on the right. The file is written to a hidden ``.partial`` file and moved onto ``path`` only once it is complete.
 """
 
 from __future__ import annotations
@@ -41,6 +41,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from cubli_mj.fileio import atomic_path
 from cubli_mj.simulation import Trajectory
 
 TIMELINE = "sim_time"
@@ -75,8 +76,7 @@ def write_rrd(
     recording = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
     if not recording.is_enabled():
         raise RuntimeError(f"rerun logging is disabled (RERUN environment variable), cannot write {path}")
-    partial = path.with_name(path.name + ".partial")
-    try:
+    with atomic_path(path) as partial:
         recording.save(partial, default_blueprint=_blueprint(title, panels))
         try:
             recording.send_recording_name(title)
@@ -85,10 +85,6 @@ def write_rrd(
             recording.flush()
         finally:
             recording.disconnect()
-    except BaseException:
-        partial.unlink(missing_ok=True)
-        raise
-    os.replace(partial, path)
 
 
 def frame_indices(t: np.ndarray, max_fps: float = MAX_SCENE_FPS) -> np.ndarray:

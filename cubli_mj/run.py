@@ -1,7 +1,8 @@
 """One simulation run from the CLI's point of view: build, simulate, summarize, write the artefacts.
 
-Artefacts in the output directory: ``trajectory.npz``, ``run.rrd`` (unless disabled) and ``summary.json``.
-Each is written to a temporary file in the same directory and renamed into place, ``summary.json`` last, so
+Artefacts in the output directory: ``trajectory.npz``, ``run.rrd`` and ``plots.png`` (unless disabled) and
+``summary.json``. Each is written to a temporary file in the same directory and renamed into place,
+``summary.json`` last, so
 an interrupted run never leaves a file that looks complete, and files of the user's other than these three
 are never touched.
 """
@@ -10,14 +11,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
+from cubli_mj.fileio import atomic_path
 from cubli_mj.params import ParamError
 from cubli_mj.simulation import Trajectory
 
@@ -27,6 +27,7 @@ class RunResult:
     summary: dict
     trajectory: Trajectory
     out_dir: Path | None
+    written: list[str]
 
 
 def settling_time(t: np.ndarray, tilt_deg: np.ndarray, band_deg: float) -> float | None:
@@ -81,52 +82,36 @@ def summarize(robot, params, controller, traj: Trajectory, requested_duration: f
     return summary
 
 
-def _atomic_write(path: Path, write) -> None:
-    """Call ``write(tmp_path)`` and rename the result onto ``path``; nothing is left behind on failure."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the user's usual permissions
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def write_artifacts(out: Path, robot, params, sim, traj: Trajectory, summary: dict, rerun: bool) -> None:
+def write_artifacts(out: Path, robot, params, sim, traj: Trajectory, summary: dict, rerun: bool,
+                    plot: bool) -> list[str]:
+    """Write the run's files into ``out``; returns their names, in the order written."""
     out.mkdir(parents=True, exist_ok=True)
     tilt = np.degrees([robot.tilt_rad(q) for q in traj.qpos])
-
-    def write_npz(tmp: Path) -> None:
-        with open(tmp, "wb") as f:
-            np.savez_compressed(
-                f, t=traj.t, qpos=traj.qpos, qvel=traj.qvel, ctrl=traj.ctrl, ctrl_requested=traj.controller_ctrl,
-                tilt_deg=tilt, joint_names=np.array(traj.joint_names), actuator_names=np.array(traj.actuator_names),
-                qpos_labels=np.array(robot.qpos_labels), qvel_labels=np.array(robot.qvel_labels),
-                ctrl_labels=np.array(robot.ctrl_labels),
-            )
-
-    _atomic_write(out / "trajectory.npz", write_npz)
+    with atomic_path(out / "trajectory.npz") as tmp, open(tmp, "wb") as f:
+        np.savez_compressed(
+            f, t=traj.t, qpos=traj.qpos, qvel=traj.qvel, ctrl=traj.ctrl, ctrl_requested=traj.controller_ctrl,
+            tilt_deg=tilt, joint_names=np.array(traj.joint_names), actuator_names=np.array(traj.actuator_names),
+            qpos_labels=np.array(robot.qpos_labels), qvel_labels=np.array(robot.qvel_labels),
+            ctrl_labels=np.array(robot.ctrl_labels),
+        )
+    title = f"{robot.name} / {summary['controller']}"
+    series = robot.log_series(params, traj) if (rerun or plot) else None
     if rerun:
         from cubli_mj import rerun_log
 
-        series = robot.log_series(params, traj)
-        title = f"{robot.name} / {summary['controller']}"
-        _atomic_write(out / "run.rrd", lambda tmp: rerun_log.write_rrd(tmp, sim.model, traj, series, title))
+        rerun_log.write_rrd(out / "run.rrd", sim.model, traj, series, title)
+    if plot:
+        from cubli_mj import plots
 
-    def write_summary(tmp: Path) -> None:
+        plots.plot_run(out, series, traj.t, title, Path("plots.png"), summary=summary)
+    with atomic_path(out / "summary.json") as tmp:
         tmp.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
-
-    _atomic_write(out / "summary.json", write_summary)
+    return ["trajectory.npz"] + (["run.rrd"] if rerun else []) + (["plots.png"] if plot else []) + ["summary.json"]
 
 
 def simulate(robot, params, controller_name: str, duration: float, tilt_deg: float, seed: int,
              overrides: Sequence[str] = (), out: Path | None = None, rerun: bool = True,
-             progress: bool = False) -> RunResult:
+             plot: bool = True, progress: bool = False) -> RunResult:
     """Run ``controller_name`` on ``robot`` from ``tilt_deg`` for ``duration`` seconds."""
     if not (math.isfinite(duration) and duration > 0):
         raise ParamError(f"--duration {duration}: must be a finite number of seconds > 0")
@@ -141,6 +126,5 @@ def simulate(robot, params, controller_name: str, duration: float, tilt_deg: flo
     sim.set_state(qpos, qvel)
     traj = sim.run(duration, progress=progress)
     summary = summarize(robot, params, controller, traj, duration, tilt_deg, seed, overrides)
-    if out is not None:
-        write_artifacts(Path(out), robot, params, sim, traj, summary, rerun)
-    return RunResult(summary, traj, Path(out) if out is not None else None)
+    written = write_artifacts(Path(out), robot, params, sim, traj, summary, rerun, plot) if out is not None else []
+    return RunResult(summary, traj, Path(out) if out is not None else None, written)

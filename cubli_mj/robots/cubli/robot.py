@@ -188,7 +188,7 @@ class CubliSpec(RobotSpec):
         w, tau = trajectory.qvel, trajectory.ctrl
         return {
             "tilt [deg]": {"tilt": tilt},
-            "quaternion error q_e": {name: q_e[:, k] for k, name in enumerate(("q_e0", "q_e1", "q_e2", "q_e3"))},
+            "q_e (vector part)": {f"q_e{k}": q_e[:, k] for k in (1, 2, 3)},
             "body rates [rad/s]": {name: w[:, k] for k, name in enumerate(("omega_x", "omega_y", "omega_z"))},
             "wheel speeds [rad/s]": {f"omega_{k + 1}": w[:, 3 + k] for k in range(3)},
             "motor torques [N m]": {f"tau_{k + 1}": tau[:, k] for k in range(3)},
