@@ -12,6 +12,7 @@ import math
 import sys
 from pathlib import Path
 
+from cubli_mj.fileio import atomic_path
 from cubli_mj.params import ParamError
 
 GENERATED = Path(__file__).resolve().parents[1] / "models" / "generated"
@@ -126,6 +127,8 @@ def cmd_simulate(args) -> int:
         raise ParamError(f"unknown controller {controller!r} for the {robot.name}; allowed: {', '.join(robot.controllers)}")
     duration = robot.default_duration_s if args.duration is None else args.duration
     out = args.out if args.out is not None else Path("runs") / f"{robot.name}-{controller}"
+    if out.exists() and not out.is_dir():
+        raise ParamError(f"--out {out}: exists and is not a directory")
     result = run.simulate(robot, params, controller, duration, args.tilt, args.seed, args.set, out,
                           rerun=not args.no_rerun, plot=not args.no_plot, progress=True)
     _print_summary(result.summary, out, result.written)
@@ -144,7 +147,8 @@ def cmd_build(args) -> int:
             params = robot.load_params()
             for suffix, text in (("xml", robot.mjcf_xml(params)), ("urdf", robot.urdf_xml(params))):
                 path = GENERATED / f"{name}.{suffix}"
-                path.write_text(text)
+                with atomic_path(path) as tmp:
+                    tmp.write_text(text)
                 print(f"wrote {path}")
         return EXIT_OK
     if not args.robot:
@@ -152,7 +156,8 @@ def cmd_build(args) -> int:
     robot, params = _load(args)
     text = robot.mjcf_xml(params) if args.format == "mjcf" else robot.urdf_xml(params)
     if args.output:
-        args.output.write_text(text)
+        with atomic_path(args.output) as tmp:
+            tmp.write_text(text)
         print(f"wrote {args.output}")
     else:
         sys.stdout.write(text)
@@ -203,6 +208,9 @@ def main(argv=None) -> int:
         return COMMANDS[args.command](args)
     except ParamError as exc:
         sys.stderr.write(f"cubli-mj: error: {exc}\n")
+        return EXIT_BAD_INPUT
+    except OSError as exc:  # an output path that cannot be written, say
+        sys.stderr.write(f"cubli-mj: error: {exc.filename or ''}: {exc.strerror or exc}\n")
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         sys.stderr.write("cubli-mj: interrupted\n")

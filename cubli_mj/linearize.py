@@ -20,6 +20,16 @@ def qacc_at(model, data, qpos, qvel, ctrl) -> np.ndarray:
     return data.qacc.copy()
 
 
+def _perturbed(model, qpos: np.ndarray, i: int, eps: float) -> tuple[np.ndarray, np.ndarray]:
+    """``qpos`` moved by +eps and -eps along tangent direction i (a ball joint's rotation vector component)."""
+    dq = np.zeros(model.nv)
+    dq[i] = eps
+    plus, minus = qpos.copy(), qpos.copy()
+    mujoco.mj_integratePos(model, plus, dq, 1.0)
+    mujoco.mj_integratePos(model, minus, dq, -1.0)
+    return plus, minus
+
+
 def linearize_at_rest(model: mujoco.MjModel, qpos, ctrl=None, eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
     """(A, B) of x_dot = A x + B u at ``qpos`` with zero velocity; no control callback may be installed."""
     if mujoco.get_mjcb_control() is not None:
@@ -33,11 +43,7 @@ def linearize_at_rest(model: mujoco.MjModel, qpos, ctrl=None, eps: float = 1e-6)
     B = np.zeros((2 * nv, nu))
     A[:nv, nv:] = np.eye(nv)
     for i in range(nv):
-        dq = np.zeros(nv)
-        dq[i] = eps
-        plus, minus = qpos.copy(), qpos.copy()
-        mujoco.mj_integratePos(model, plus, dq, 1.0)
-        mujoco.mj_integratePos(model, minus, dq, -1.0)
+        plus, minus = _perturbed(model, qpos, i, eps)
         A[nv:, i] = (qacc_at(model, data, plus, zero_v, ctrl) - qacc_at(model, data, minus, zero_v, ctrl)) / (2 * eps)
         dv = np.zeros(nv)
         dv[i] = eps
@@ -62,11 +68,7 @@ def controller_jacobian(controller, model: mujoco.MjModel, qpos, eps: float = 1e
 
     K = np.zeros((model.nu, 2 * nv))
     for i in range(nv):
-        dq = np.zeros(nv)
-        dq[i] = eps
-        plus, minus = qpos.copy(), qpos.copy()
-        mujoco.mj_integratePos(model, plus, dq, 1.0)
-        mujoco.mj_integratePos(model, minus, dq, -1.0)
+        plus, minus = _perturbed(model, qpos, i, eps)
         K[:, i] = (tau(plus, zero_v) - tau(minus, zero_v)) / (2 * eps)
         dv = np.zeros(nv)
         dv[i] = eps

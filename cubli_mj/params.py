@@ -170,8 +170,10 @@ def load_params(robot: str, schema: Schema, path: Path, overrides: Iterable[str]
     error, an unknown or missing key, or a value of the wrong type or out of range.
     """
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise ParamError(f"{path}: parameter file not found")
+    if not path.is_file():
+        raise ParamError(f"{path}: is not a file (expected a TOML parameter file)")
     try:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:

@@ -170,10 +170,12 @@ class Simulation:
                     ctrl_rec[rec] = d.ctrl
                     req_rec[rec] = self._requested
                     rec += 1
-                    if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+                    qpos = d.qpos.tolist()
+                    # a NaN or inf anywhere makes the sum non-finite (cheaper than np.isfinite on small arrays)
+                    if not math.isfinite(sum(qpos) + sum(d.qvel.tolist())):
                         diverged, reason = True, f"non-finite state at t = {d.time:.3f} s"
                         break
-                    tilt = self.tilt_rad(qpos_rec[rec - 1])
+                    tilt = self.tilt_rad(qpos)
                     if tilt > self.divergence_tilt_rad:
                         diverged = True
                         reason = f"tilt {math.degrees(tilt):.1f} deg exceeded the divergence limit at t = {d.time:.3f} s"

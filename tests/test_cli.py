@@ -137,3 +137,13 @@ def test_linearize_json(capsys):
     assert np.array(report["A"]["mujoco"]).shape == (12, 12)
     assert len(report["eigenvalues"]["mujoco"]) == 12
     assert report["thesis_5_6_to_5_11"]["omega_n0"] == pytest.approx(11.691, abs=1e-3)
+
+
+def test_bad_paths_exit_2_with_one_line(tmp_path, capsys):
+    afile = tmp_path / "afile"
+    afile.write_text("mine")
+    code, _, err = run_cli(capsys, "simulate", "cubli", "--out", str(afile))
+    assert code == 2 and err.count("\n") == 1 and "not a directory" in err
+    assert afile.read_text() == "mine"
+    code, _, err = run_cli(capsys, "simulate", "cubli", "--params", str(tmp_path))
+    assert code == 2 and err.count("\n") == 1 and "is not a file" in err

@@ -78,9 +78,8 @@ class WheelDragAndPivotFriction:
 
     def __call__(self, qpos, qvel, qfrc) -> None:
         c = self.c_d
-        for dof in (3, 4, 5):
-            w = qvel[dof]
-            qfrc[dof] = -c * w * abs(w)
+        w1, w2, w3 = qvel[3:6].tolist()
+        qfrc[3:6] = (-c * w1 * abs(w1), -c * w2 * abs(w2), -c * w3 * abs(w3))
         if self.b:
             q0, q1, q2, q3 = qpos[0], qpos[1], qpos[2], qpos[3]
             ux, uy, uz = 2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1), 1.0 - 2.0 * (q1 * q1 + q2 * q2)
