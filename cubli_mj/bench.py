@@ -11,7 +11,9 @@ import platform
 import time
 
 import mujoco
+import numpy as np
 
+BENCH_TILT_DEG = 10.0  # the default simulation's start
 TARGET_OVERHEAD = 1.3
 TARGET_REALTIME = 150.0
 
@@ -19,7 +21,7 @@ TARGET_REALTIME = 150.0
 def run(robot, params, controller_name: str, duration: float, repeats: int) -> dict:
     controller = robot.make_controller(controller_name, params)
     sim = robot.make_simulation(params, controller)
-    qpos, qvel = robot.initial_state(params, 10.0, None)
+    qpos, qvel = robot.initial_state(params, BENCH_TILT_DEG, np.random.default_rng(0))
     model = sim.model
     steps = int(round(duration / model.opt.timestep))
     bare, bare_loop, controlled = [], [], []
@@ -38,10 +40,11 @@ def run(robot, params, controller_name: str, duration: float, repeats: int) -> d
         sim.set_state(qpos, qvel)
         traj = sim.run(duration)
         if traj.diverged:
-            raise RuntimeError(f"bench run diverged: {traj.divergence_reason}")
+            return {"diverged": True, "divergence_reason": traj.divergence_reason}
         controlled.append(traj.wall_time_s)
     best_bare, best_loop, best_ctl = min(bare), min(bare_loop), min(controlled)
     return {
+        "diverged": False,
         "robot": robot.name, "controller": controller_name, "duration_s": duration, "repeats": repeats,
         "timestep_s": model.opt.timestep, "integrator": params.simulation.integrator,
         "control_rate_hz": params.controller.rate_hz, "record_rate_hz": params.simulation.record_rate_hz,

@@ -33,6 +33,19 @@ def _robot_names() -> list[str]:
     return list(ROBOTS)
 
 
+def _seed(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {text}")
+    return value
+
+
+def _controller_help() -> str:
+    from cubli_mj.robots import ROBOTS, get_robot
+
+    return "; ".join(f"{name}: {', '.join(get_robot(name).controllers)}" for name in ROBOTS)
+
+
 def _build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="cubli-mj",
                 description="Simulate, build, linearize and cross-check reaction-wheel robots in MuJoCo.",
@@ -45,12 +58,12 @@ def _build_parser() -> argparse.ArgumentParser:
                        description="Run ROBOT under a controller from a tilted start. Writes DIR/summary.json, "
                                    "DIR/trajectory.npz and DIR/run.rrd (a rerun log; open it with `rerun DIR/run.rrd`).")
     s.add_argument("robot", help=f"robot name ({robots})")
-    s.add_argument("--controller", help="control law (default: the robot's first; cubli: nonlinear, "
-                                        "nonlinear-angle, nonlinear-attitude, linear, none)")
-    s.add_argument("--duration", type=float, metavar="S", help="simulated time [s] (default: 5 for the cubli)")
+    s.add_argument("--controller", help="control law (default: the robot's first); " + _controller_help())
+    s.add_argument("--duration", type=float, metavar="S", help="simulated time [s] (default: the robot's, 5 s for "
+                                                                 "the cubli)")
     s.add_argument("--tilt", type=float, default=10.0, metavar="DEG",
-                   help="initial tilt from upright [deg], about the horizontal axis e_u of (4.139) (default 10)")
-    s.add_argument("--seed", type=int, default=0, metavar="N",
+                   help="initial tilt from upright [deg], about the robot's reference horizontal axis (default 10)")
+    s.add_argument("--seed", type=_seed, default=0, metavar="N",
                    help="seed of the run's random generator (noise, disturbances); same seed, same run (default 0)")
     s.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
     s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -87,6 +100,7 @@ def _build_parser() -> argparse.ArgumentParser:
     k.add_argument("--duration", type=float, default=10.0, metavar="S", help="simulated time per repeat [s]")
     k.add_argument("--repeats", type=int, default=3, metavar="N", help="repeats; the best is reported (default 3)")
     k.add_argument("--json", action="store_true", help="print JSON")
+    k.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
     k.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
     return p
 
@@ -129,6 +143,10 @@ def cmd_simulate(args) -> int:
     out = args.out if args.out is not None else Path("runs") / f"{robot.name}-{controller}"
     if out.exists() and not out.is_dir():
         raise ParamError(f"--out {out}: exists and is not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ParamError(f"--out {out}: cannot create the directory ({exc.strerror or exc})") from None
     result = run.simulate(robot, params, controller, duration, args.tilt, args.seed, args.set, out,
                           rerun=not args.no_rerun, plot=not args.no_plot, progress=True)
     _print_summary(result.summary, out, result.written)
@@ -156,6 +174,8 @@ def cmd_build(args) -> int:
     robot, params = _load(args)
     text = robot.mjcf_xml(params) if args.format == "mjcf" else robot.urdf_xml(params)
     if args.output:
+        if args.output.is_dir() or not args.output.parent.is_dir():
+            raise ParamError(f"-o {args.output}: must be a file in an existing directory")
         with atomic_path(args.output) as tmp:
             tmp.write_text(text)
         print(f"wrote {args.output}")
@@ -193,7 +213,14 @@ def cmd_bench(args) -> int:
     robot, params = _load(args)
     if not (math.isfinite(args.duration) and args.duration > 0) or args.repeats < 1:
         raise ParamError("bench: --duration must be > 0 s and --repeats >= 1")
-    report = bench.run(robot, params, args.controller or robot.controllers[0], args.duration, args.repeats)
+    controller = args.controller or robot.controllers[0]
+    if controller not in robot.controllers:
+        raise ParamError(f"unknown controller {controller!r} for the {robot.name}; allowed: {', '.join(robot.controllers)}")
+    report = bench.run(robot, params, controller, args.duration, args.repeats)
+    if report["diverged"]:
+        sys.stderr.write(f"cubli-mj: bench run diverged ({report['divergence_reason']}): the timing would not be "
+                         "of a full run; pick a controller that balances\n")
+        return EXIT_FAILED
     print(json.dumps(report, indent=2) if args.json else bench.format_report(report))
     return EXIT_OK
 
@@ -209,9 +236,9 @@ def main(argv=None) -> int:
     except ParamError as exc:
         sys.stderr.write(f"cubli-mj: error: {exc}\n")
         return EXIT_BAD_INPUT
-    except OSError as exc:  # an output path that cannot be written, say
-        sys.stderr.write(f"cubli-mj: error: {exc.filename or ''}: {exc.strerror or exc}\n")
-        return EXIT_BAD_INPUT
+    except OSError as exc:  # e.g. the disk filled up while writing the artefacts
+        sys.stderr.write(f"cubli-mj: error: could not write the output: {exc.strerror or exc}\n")
+        return EXIT_FAILED
     except KeyboardInterrupt:
         sys.stderr.write("cubli-mj: interrupted\n")
         return 130

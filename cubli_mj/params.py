@@ -29,28 +29,22 @@ class Field:
     """One parameter: its type, unit, constraint and meaning.
 
     ``check`` is one of ``"positive"``, ``"nonnegative"``, ``"any"`` (numbers), or, for strings, a tuple of
-    allowed values. ``kind`` is ``float``, ``int``, ``bool``, ``str`` or ``"vector"`` (list of floats of
-    length ``length``).
+    allowed values. ``kind`` is ``float``, ``bool`` or ``str``.
     """
 
     kind: Any
     unit: str = ""
     check: Any = "any"
     doc: str = ""
-    length: int = 0
 
     def describe(self) -> str:
         if isinstance(self.check, tuple):
             return "one of " + ", ".join(repr(c) for c in self.check)
         if self.kind is bool:
             return "true or false"
-        if self.kind == "vector":
-            return f"a list of {self.length} finite numbers"
         what = {"positive": "a finite number > 0", "nonnegative": "a finite number >= 0"}.get(
             self.check, "a finite number"
         )
-        if self.kind is int:
-            what = what.replace("number", "integer")
         return what + (f" ({self.unit})" if self.unit else "")
 
     def coerce(self, value: Any, where: str) -> Any:
@@ -64,20 +58,9 @@ class Field:
             if isinstance(value, str) and (not isinstance(self.check, tuple) or value in self.check):
                 return value
             raise bad
-        if self.kind == "vector":
-            if not isinstance(value, (list, tuple)) or len(value) != self.length:
-                raise bad
-            out = []
-            for v in value:
-                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                    raise bad
-                out.append(float(v))
-            return tuple(out)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise bad
-        if self.kind is int and (not isinstance(value, int)):
-            raise bad
-        x = self.kind(value)
+        x = float(value)
         if not math.isfinite(x):
             raise bad
         if self.check == "positive" and not x > 0:

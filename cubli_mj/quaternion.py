@@ -7,21 +7,23 @@ import numpy as np
 
 
 def multiply(p, q) -> np.ndarray:
-    """Hamilton product p o q (Bobrow (4.34))."""
-    p0, p1, p2, p3 = p
-    q0, q1, q2, q3 = q
-    return np.array(
+    """Hamilton product p o q (Bobrow (4.34)); either argument may be an (..., 4) array of quaternions."""
+    p0, p1, p2, p3 = np.moveaxis(np.asarray(p, dtype=float), -1, 0)
+    q0, q1, q2, q3 = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
+    return np.stack(
         [
             p0 * q0 - p1 * q1 - p2 * q2 - p3 * q3,
             p0 * q1 + p1 * q0 + p2 * q3 - p3 * q2,
             p0 * q2 + p2 * q0 + p3 * q1 - p1 * q3,
             p0 * q3 + p3 * q0 + p1 * q2 - p2 * q1,
-        ]
+        ],
+        axis=-1,
     )
 
 
 def conjugate(q) -> np.ndarray:
-    return np.array([q[0], -q[1], -q[2], -q[3]])
+    """q-bar (4.30), for one quaternion or an (..., 4) array."""
+    return np.asarray(q, dtype=float) * np.array([1.0, -1.0, -1.0, -1.0])
 
 
 def from_axis_angle(axis, angle: float) -> np.ndarray:
@@ -46,16 +48,6 @@ def to_matrix(q) -> np.ndarray:
 def rotate(q, v) -> np.ndarray:
     """v expressed in the world frame, given v in the body frame."""
     return to_matrix(q) @ np.asarray(v, dtype=float)
-
-
-def exp_body(q, delta) -> np.ndarray:
-    """q o exp(delta/2): ``q`` rotated by the body-frame rotation vector ``delta`` (MuJoCo's ball-joint
-    tangent space, as in ``mj_integratePos``)."""
-    delta = np.asarray(delta, dtype=float)
-    angle = float(np.linalg.norm(delta))
-    if angle < 1e-300:
-        return np.array(q, dtype=float)
-    return multiply(q, from_axis_angle(delta, angle))
 
 
 def log_body(q_from, q_to) -> np.ndarray:

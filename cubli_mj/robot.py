@@ -29,10 +29,6 @@ class RobotSpec(abc.ABC):
     wheel_dofs: tuple[int, ...] = ()
 
     @abc.abstractmethod
-    def default_params_path(self) -> Path:
-        """See the class docstring."""
-
-    @abc.abstractmethod
     def load_params(self, path: Path | str | None = None, overrides: Sequence[str] = ()) -> Params:
         """See the class docstring."""
 

@@ -84,8 +84,14 @@ def summarize(robot, params, controller, traj: Trajectory, requested_duration: f
 
 def write_artifacts(out: Path, robot, params, sim, traj: Trajectory, summary: dict, rerun: bool,
                     plot: bool) -> list[str]:
-    """Write the run's files into ``out``; returns their names, in the order written."""
+    """Write the run's files into ``out``; returns their names, in the order written.
+
+    The previous run's ``summary.json`` goes first (so no old summary vouches for half-new files) and its
+    ``run.rrd`` / ``plots.png`` too when this run does not rewrite them (so nothing stale looks current)."""
     out.mkdir(parents=True, exist_ok=True)
+    stale = ["summary.json"] + (["run.rrd"] if not rerun else []) + (["plots.png"] if not plot else [])
+    for name in stale:
+        (out / name).unlink(missing_ok=True)
     tilt = np.degrees([robot.tilt_rad(q) for q in traj.qpos])
     with atomic_path(out / "trajectory.npz") as tmp, open(tmp, "wb") as f:
         np.savez_compressed(

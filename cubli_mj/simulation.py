@@ -25,6 +25,8 @@ from typing import Callable, Protocol, Sequence
 import mujoco
 import numpy as np
 
+from cubli_mj.params import ParamError
+
 
 class Controller(Protocol):
     """A control law: sees the time and the state (robot's qpos/qvel layout, as lists of floats) and returns
@@ -105,6 +107,14 @@ class Simulation:
         divergence_tilt_rad: float,
         passive: Callable | None = None,
     ):
+        steps_per_tick = model.opt.timestep * control_rate_hz
+        steps_per_tick = 1.0 / steps_per_tick if steps_per_tick > 0 else math.inf
+        if not (math.isfinite(steps_per_tick) and steps_per_tick >= 1 - 1e-9
+                and abs(steps_per_tick - round(steps_per_tick)) < 1e-6):
+            raise ParamError(
+                f"controller.rate_hz = {control_rate_hz:g}: the control period must be a whole number of physics "
+                f"steps (simulation.timestep = {model.opt.timestep:g} s), e.g. {1.0 / model.opt.timestep:g} Hz or "
+                f"{0.5 / model.opt.timestep:g} Hz")
         self.model = model
         self.data = mujoco.MjData(model)
         self.controller = controller
@@ -139,14 +149,17 @@ class Simulation:
         qpos = d.qpos.tolist()
         qvel = d.qvel.tolist()
         requested = self.controller(d.time, qpos, qvel)
-        for k in range(len(self._requested)):
-            self._requested[k] = requested[k]
+        self._requested[:] = requested
         self.limits.apply(requested, qvel, self._limited)
-        d.ctrl[:] = self._limited
+        ctrl = d.ctrl
+        for k, u in enumerate(self._limited):
+            ctrl[k] = u
 
     def run(self, duration: float, progress: bool = False) -> Trajectory:
         m, d = self.model, self.data
         steps = int(round(duration / m.opt.timestep))
+        if steps < 1:
+            raise ParamError(f"duration {duration:g} s is shorter than one physics step ({m.opt.timestep:g} s)")
         n_rec = steps // self.record_every + 1
         t_rec = np.empty(n_rec)
         qpos_rec = np.empty((n_rec, m.nq))

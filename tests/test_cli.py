@@ -147,3 +147,40 @@ def test_bad_paths_exit_2_with_one_line(tmp_path, capsys):
     assert afile.read_text() == "mine"
     code, _, err = run_cli(capsys, "simulate", "cubli", "--params", str(tmp_path))
     assert code == 2 and err.count("\n") == 1 and "is not a file" in err
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["simulate", "cubli", "--seed", "-1"], "--seed"),
+    (["simulate", "cubli", "--set", "environment.gravity=0"], "environment.gravity > 0"),
+    (["simulate", "cubli", "--set", "simulation.timestep=0.0003"], "whole number of physics steps"),
+    (["simulate", "cubli", "--set", "controller.rate_hz=2000"], "whole number of physics steps"),
+    (["simulate", "cubli", "--duration", "1e-6"], "shorter than one physics step"),
+    (["simulate", "cubli", "--set", "motor.torque_limit=0.8"], "exceeds what the current limit gives"),
+    (["bench", "--controller", "pid"], "unknown controller 'pid'"),
+])
+def test_more_bad_input_exits_2_with_one_line(argv, needle, capsys, tmp_path):
+    code, _, err = run_cli(capsys, *argv, *(["--out", str(tmp_path / "o")] if argv[0] == "simulate" else []))
+    assert code == 2 and err.count("\n") == 1 and needle in err and "Traceback" not in err
+
+
+def test_build_output_must_be_a_file_and_out_must_be_creatable(tmp_path, capsys):
+    code, _, err = run_cli(capsys, "build", "cubli", "-o", str(tmp_path))
+    assert code == 2 and "-o" in err and not list(tmp_path.glob(".*partial"))
+    afile = tmp_path / "afile"
+    afile.write_text("mine")
+    code, _, err = run_cli(capsys, "simulate", "cubli", "--out", str(afile / "sub"))
+    assert code == 2 and "cannot create the directory" in err
+
+
+def test_a_rerun_into_the_same_directory_leaves_nothing_stale(tmp_path, capsys):
+    assert run_cli(capsys, "simulate", "cubli", "--duration", "0.2", "--out", str(tmp_path))[0] == 0
+    assert (tmp_path / "run.rrd").exists() and (tmp_path / "plots.png").exists()
+    assert run_cli(capsys, "simulate", "cubli", "--duration", "0.3", "--no-rerun", "--no-plot",
+                   "--out", str(tmp_path))[0] == 0
+    assert not (tmp_path / "run.rrd").exists() and not (tmp_path / "plots.png").exists()
+    assert json.loads((tmp_path / "summary.json").read_text())["duration_s"] == 0.3
+
+
+def test_bench_reports_a_diverging_run_in_one_line(capsys):
+    code, _, err = run_cli(capsys, "bench", "--controller", "none", "--duration", "1", "--repeats", "1")
+    assert code == 1 and err.count("\n") == 1 and "diverged" in err

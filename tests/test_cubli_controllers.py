@@ -173,3 +173,33 @@ def test_linear_stabilizes_from_10_degrees_more_slowly(cubli, cubli_params):
 def test_zero_torque_falls(cubli, cubli_params):
     traj, tilt, _ = simulate(cubli, cubli_params, "none", 2.0)
     assert traj.diverged and tilt[-1] > cubli_params.simulation.divergence_tilt_deg
+
+
+def test_nonlinear_tracks_a_rotating_reference(cubli, cubli_params):
+    """The feed-forward terms of (6.28): a reference spinning about the vertical at omega_r (given in the
+    reference frame, rotated into the body frame by q_e (6.7)) is tracked at its rate with no tilt. With
+    H_z = 0 the wheels must counter-spin, and the wheel-velocity term then holds a constant yaw lag phi with
+    2 k_p tan(phi/2) = k_dw |omega_w| (u = 0 on the yaw axis)."""
+    from controllers.cubli.quaternion_regulator import QuaternionRegulator
+    from cubli_mj.robots.cubli.plant import CubliPlant
+
+    rate = 0.5  # rad/s about the vertical (the body diagonal at upright)
+    q_u = scenarios.q_upright()
+
+    def spinning(t):
+        q_r = quat.multiply(q_u, quat.from_axis_angle(scenarios.DIAGONAL, rate * t))
+        return tuple(q_r), tuple(rate * scenarios.DIAGONAL), (0.0, 0.0, 0.0)
+
+    p = cubli_params.with_overrides({"friction.enabled": False})
+    gains = make_gains(p, "velocity")
+    c = QuaternionRegulator("nonlinear", CubliPlant.from_params(p), gains, spinning, "velocity")
+    sim = cubli.make_simulation(p, c)
+    sim.set_state(*scenarios.initial_state(0.0))
+    traj = sim.run(6.0)
+    late = traj.t > 4.0
+    err = np.array([quat.angle_between(q, spinning(t)[0]) for t, q in zip(traj.t[late], traj.qpos[late, :4])])
+    wheel_speed = np.linalg.norm(traj.qvel[late, 3:], axis=1)
+    lag = 2 * np.arctan(gains.kdw * wheel_speed / (2 * gains.kp))
+    assert np.allclose(err, lag, rtol=1e-3)  # 0.12 deg with the wheels at 15.6 rad/s
+    assert np.allclose(traj.qvel[late, :3] @ scenarios.DIAGONAL, rate, atol=1e-4)
+    assert max(scenarios.tilt_of(q) for q in traj.qpos[:, :4]) < 1e-4

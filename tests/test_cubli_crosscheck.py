@@ -79,3 +79,22 @@ def test_gravity_torque_is_r_c_cross_m_c_g(cubli_params):
     g = cubli_params.environment.gravity
     tau = sum(np.cross(com, -m * g * up) for m, com, _ in mass_properties(cubli_params).values())
     assert np.allclose(analytic.gravity_torque(q), tau, rtol=1e-13, atol=1e-15)
+
+
+def test_closed_loop_check_holds_for_an_overdamped_design(cubli_params):
+    """zeta > 1 puts the designed pair on the real axis: still matched pole by pole."""
+    results = crosscheck.check_closed_loop(cubli_params.with_overrides({"controller.zeta": 1.5}))
+    assert all(r.passed for r in results), [(r.name, r.error) for r in results]
+
+
+def test_momentum_check_fails_for_the_thesis_wheel_equation(cubli_params, monkeypatch):
+    """Mutation: run the invariant checks with (4.124)'s wheel equation standing in for the exact one."""
+    original = CubliAnalytic.__init__
+
+    def thesis_everywhere(self, plant, form="exact"):
+        original(self, plant, "thesis")
+
+    monkeypatch.setattr(CubliAnalytic, "__init__", thesis_everywhere)
+    results = crosscheck.check_invariants(cubli_params)
+    momentum = next(r for r in results if r.name.startswith("analytic RK4: total angular momentum"))
+    assert not momentum.passed

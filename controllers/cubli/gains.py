@@ -22,6 +22,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from cubli_mj.robots.cubli.plant import CubliPlant
 
 GAIN_MODELS = ("exact", "thesis")
@@ -98,11 +100,8 @@ def wheel_angle_gains(c: PlantConstants, omega_n: float, zeta: float, alpha: flo
 
 
 def designed_tilt_poles(omega_n: float, zeta: float, alpha: float, wheel_feedback: str) -> list[complex]:
-    """The roll/pitch closed-loop poles the gains are designed for (each appears twice: roll and pitch)."""
-    wd = omega_n * math.sqrt(max(0.0, 1.0 - zeta**2))
-    pair = [complex(-zeta * omega_n, wd), complex(-zeta * omega_n, -wd)]
-    if wheel_feedback == "none":
-        return pair
-    if wheel_feedback == "velocity":
-        return pair + [complex(-alpha * zeta * omega_n, 0.0)]
-    return pair + [complex(-alpha * zeta * omega_n, 0.0)] * 2
+    """The roll/pitch closed-loop poles the gains are designed for, for one tilt axis (roll and pitch each
+    have this set): the roots of (6.26), (6.35) or (6.42)."""
+    pair = [complex(r) for r in np.roots([1.0, 2.0 * zeta * omega_n, omega_n**2])]
+    real = complex(-alpha * zeta * omega_n, 0.0)
+    return pair + {"none": [], "velocity": [real], "angle": [real, real]}[wheel_feedback]

@@ -34,9 +34,11 @@ class LinearRegulator:
         e2 = q0 * r2 - q2 * r0 - q3 * r1 + q1 * r3
         e3 = q0 * r3 - q3 * r0 - q1 * r2 + q2 * r1
         n = (e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3) ** 0.5
-        u1 = kp * 2.0 * math.asin(e1 / n) + kd * (wrx - qvel[0]) + arx - self.kpw * qpos[4] - self.kdw * qvel[3]
-        u2 = kp * 2.0 * math.asin(e2 / n) + kd * (wry - qvel[1]) + ary - self.kpw * qpos[5] - self.kdw * qvel[4]
-        u3 = kp * 2.0 * math.asin(e3 / n) + kd * (wrz - qvel[2]) + arz - self.kpw * qpos[6] - self.kdw * qvel[5]
+        # angle errors 2 asin(q_e,i) (firmware), the argument clamped against rounding past +-1
+        e1, e2, e3 = (max(-1.0, min(1.0, e / n)) for e in (e1, e2, e3))
+        u1 = kp * 2.0 * math.asin(e1) + kd * (wrx - qvel[0]) + arx - self.kpw * qpos[4] - self.kdw * qvel[3]
+        u2 = kp * 2.0 * math.asin(e2) + kd * (wry - qvel[1]) + ary - self.kpw * qpos[5] - self.kdw * qvel[4]
+        u3 = kp * 2.0 * math.asin(e3) + kd * (wrz - qvel[2]) + arz - self.kpw * qpos[6] - self.kdw * qvel[5]
         Ixx, Ixy = self.plant.I_bar_xx, self.plant.I_bar_xy
         tau = self._tau
         tau[0] = -(Ixx * u1 + Ixy * (u2 + u3))

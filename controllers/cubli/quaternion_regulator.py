@@ -6,11 +6,24 @@ Written in plain floats (no numpy) because it runs in the simulation's control c
 
 from __future__ import annotations
 
+import math
+
 from cubli_mj.robots.cubli.plant import CubliPlant
 
 from controllers.cubli.gains import Gains
 
 WHEEL_FEEDBACK = ("none", "velocity", "angle")
+
+
+def rotate_by(e0, e1, e2, e3, vx, vy, vz):
+    """e o v o e-bar for a unit quaternion e: a vector of the reference frame seen in the body frame when
+    e = q_e (6.7); plain floats."""
+    tx = 2.0 * (e2 * vz - e3 * vy)
+    ty = 2.0 * (e3 * vx - e1 * vz)
+    tz = 2.0 * (e1 * vy - e2 * vx)
+    return (vx + e0 * tx + e2 * tz - e3 * ty,
+            vy + e0 * ty + e3 * tx - e1 * tz,
+            vz + e0 * tz + e1 * ty - e2 * tx)
 
 
 class ConstantAttitude:
@@ -55,8 +68,6 @@ class QuaternionRegulator:
         self.kpw = gains.kpw if wheel_feedback == "angle" else 0.0
         self.kdw = gains.kdw if wheel_feedback in ("velocity", "angle") else 0.0
         self._tau = [0.0, 0.0, 0.0]
-        #: the last quaternion error q_e = q-bar o q_r (6.5), for logging
-        self.q_error = (1.0, 0.0, 0.0, 0.0)
 
     def reset(self) -> None:
         self._tau[:] = [0.0, 0.0, 0.0]
@@ -75,24 +86,16 @@ class QuaternionRegulator:
         e3 = q0 * r3 - q3 * r0 - q1 * r2 + q2 * r1
         n = (e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3) ** 0.5
         e0, e1, e2, e3 = e0 / n, e1 / n, e2 / n, e3 / n
-        self.q_error = (e0, e1, e2, e3)
-
-        # a vector of the reference frame seen in the body frame: v' = q_e o v o q_e-bar (6.7)
-        def to_body(vx, vy, vz):
-            tx = 2.0 * (e2 * vz - e3 * vy)
-            ty = 2.0 * (e3 * vx - e1 * vz)
-            tz = 2.0 * (e1 * vy - e2 * vx)
-            return (vx + e0 * tx + e2 * tz - e3 * ty,
-                    vy + e0 * ty + e3 * tx - e1 * tz,
-                    vz + e0 * tz + e1 * ty - e2 * tx)
 
         if wrx or wry or wrz:
-            wrx, wry, wrz = to_body(wrx, wry, wrz)
+            wrx, wry, wrz = rotate_by(e0, e1, e2, e3, wrx, wry, wrz)
         if arx or ary or arz:
-            arx, ary, arz = to_body(arx, ary, arz)
+            arx, ary, arz = rotate_by(e0, e1, e2, e3, arx, ary, arz)
         ex, ey, ez = wrx - wx, wry - wy, wrz - wz  # omega_e (6.8)
 
         # state regulator (6.19) + wheel feedback (6.28)/(6.37)
+        # the Gibbs vector q_e/q_e0 (6.16) is singular at a 180 deg error; keep its sign, bound its size
+        e0 = math.copysign(max(abs(e0), 1e-9), e0)
         k = 2.0 * (kp - 0.25 * (ex * ex + ey * ey + ez * ez)) / e0
         u1 = k * e1 + kd * ex + (ey * wz - ez * wy) + arx - self.kpw * th1 - self.kdw * w1
         u2 = k * e2 + kd * ey + (ez * wx - ex * wz) + ary - self.kpw * th2 - self.kdw * w2

@@ -210,8 +210,9 @@ def check_invariants(params: Params) -> list[CheckResult]:
         Hz = np.array([exact.momentum_vertical(x) for x in traj])
         results.append(CheckResult(
             f"{label} RK4: energy (4.126) over 10 s, no torque", float(np.max(np.abs(E - E[0]))), 1e-7, "J",
-            "RK4 at h = 1 ms has a global error O((omega h)^4) ~ 1e-12 here (|omega| < 10 rad/s for the body, the "
-            "wheels' 30 rad/s enter only through smooth gyroscopic terms) on a ~1 J energy; 1e-7 J is generous",
+            "RK4 at h = 1 ms: global error O((omega h)^4) with the 30 rad/s wheels, (0.03)^4 ~ 1e-6 of their "
+            "~0.1 J; measured 7e-11 J (MuJoCo) and 3e-9 J (the analytic model renormalizes q after each step, a "
+            "projection RK4 does not know about); 1e-7 J",
         ))
         results.append(CheckResult(
             f"{label} RK4: H_z (4.129) over 10 s, no torque", float(np.max(np.abs(Hz - Hz[0]))), 1e-8, "N m s",
@@ -367,7 +368,7 @@ def check_open_loop_trajectory(params: Params) -> list[CheckResult]:
 def closed_loop_poles(params: Params, controller_name: str):
     """Eigenvalues of MuJoCo's A + B K at q_u for a controller (friction off), and its designed tilt poles."""
     from controllers.cubli.gains import designed_tilt_poles
-    from cubli_mj.robots.cubli.robot import ROBOT, WHEEL_FEEDBACK
+    from cubli_mj.robots.cubli.robot import CONTROLLER_WHEEL_FEEDBACK, ROBOT
 
     p = frictionless(params)
     model = builder.compile_model(p, coulomb=False)
@@ -377,7 +378,18 @@ def closed_loop_poles(params: Params, controller_name: str):
     K = controller_jacobian(controller, model, qpos)
     eig = np.linalg.eigvals(A + B @ K)
     g = controller.gains
-    return eig, designed_tilt_poles(g.omega_n, g.zeta, g.alpha, WHEEL_FEEDBACK[controller_name])
+    return eig, designed_tilt_poles(g.omega_n, g.zeta, g.alpha, CONTROLLER_WHEEL_FEEDBACK[controller_name])
+
+
+def match_poles(eigenvalues, designed) -> tuple[float, float]:
+    """Pair each designed pole with its nearest unused eigenvalue; returns the largest distance and the
+    largest real part among the eigenvalues left over (which must not be unstable)."""
+    left = list(eigenvalues)
+    worst = 0.0
+    for d in designed:
+        k = int(np.argmin([abs(e - d) for e in left]))
+        worst = max(worst, abs(left.pop(k) - d))
+    return float(worst), float(max((e.real for e in left), default=-math.inf))
 
 
 def check_closed_loop(params: Params) -> list[CheckResult]:
@@ -385,13 +397,18 @@ def check_closed_loop(params: Params) -> list[CheckResult]:
     for name in ("nonlinear-attitude", "nonlinear", "nonlinear-angle"):
         p = params.with_overrides({"controller.gain_model": "exact"})
         eig, designed = closed_loop_poles(p, name)
-        err = max(min(abs(eig - d)) for d in designed)
+        err, others = match_poles(eig, designed * 2)  # roll and pitch each carry the designed set
         thesis_eig, _ = closed_loop_poles(params.with_overrides({"controller.gain_model": "thesis"}), name)
+        err = max(err, others)
         results.append(CheckResult(
-            f"closed loop {name} (exact gains): MuJoCo poles = designed (6.26)/(6.35)/(6.42)", float(err), 1e-4, "rad/s",
-            "A + B K from finite differences of MuJoCo and of the controller (eps = 1e-6): the designed poles must "
-            "appear to FD accuracy; repeated poles split by ~sqrt(FD error)",
+            f"closed loop {name} (exact gains): MuJoCo poles = designed (6.26)/(6.35)/(6.42)", float(err), 1e-3, "rad/s",
+            "A + B K from finite differences of MuJoCo and of the controller (eps = 1e-6, entries good to ~1e-5 "
+            "absolute): each designed pole must appear twice (roll and pitch), and no other pole may be unstable (the "
+            "error is the larger of the pole mismatch and max Re of the others). A simple pole moves by ~1e-5; the "
+            "double real pole of (6.42) is a Jordan block and splits by ~sqrt(1e-5 * |lambda|) ~ 3e-3 at worst, so "
+            "1e-3 (measured: 1e-9 for simple poles, 2e-5 for the double one, 1e-4 at zeta = 1.5)",
             {"designed": [str(np.round(d, 4)) for d in designed],
+             "max_real_of_other_poles": others,
              "mujoco": [str(np.round(v, 4)) for v in sorted(eig, key=lambda z: (z.real, z.imag))],
              "with_thesis_gains": [str(np.round(v, 4)) for v in sorted(thesis_eig, key=lambda z: (z.real, z.imag))]},
         ))

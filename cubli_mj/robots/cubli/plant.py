@@ -67,6 +67,11 @@ def load(path: Path | str | None = None, overrides=()) -> Params:
     path = Path(path) if path is not None else DEFAULT_PARAMS
     params = load_params("cubli", SCHEMA, path, overrides)
     CubliPlant.from_params(params)  # raises ParamError on physically impossible inertias
+    m = params.motor
+    if m.torque_limit > m.torque_constant * m.max_current * (1 + 1e-9):
+        raise ParamError(
+            f"{params.source}: [motor] torque_limit = {m.torque_limit:g} N m exceeds what the current limit gives, "
+            f"torque_constant * max_current = {m.torque_constant * m.max_current:g} N m")
     return params
 
 

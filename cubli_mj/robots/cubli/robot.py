@@ -15,7 +15,6 @@ Layout (also in the README):
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Sequence
 
 import numpy as np
@@ -28,7 +27,6 @@ from cubli_mj.robots.cubli import scenarios
 from cubli_mj.robots.cubli.plant import CubliPlant
 
 CONTROLLERS = ("nonlinear", "nonlinear-angle", "nonlinear-attitude", "linear", "none")
-_INV_SQRT3 = 1.0 / math.sqrt(3.0)
 
 
 def reference_quaternion(params: Params) -> np.ndarray:
@@ -43,25 +41,27 @@ def make_gains(params: Params, wheel_feedback: str):
     from controllers.cubli.gains import PlantConstants, attitude_gains, wheel_angle_gains, wheel_velocity_gains
 
     c = params.controller
-    consts = PlantConstants.of(CubliPlant.from_params(params), c.gain_model)
+    plant = CubliPlant.from_params(params)
+    if plant.gravity_stiffness <= 0:
+        raise ParamError("the controllers' gains are placed relative to the gravity stiffness: they need "
+                         "environment.gravity > 0")
+    consts = PlantConstants.of(plant, c.gain_model)
     omega_n = c.omega_n_ratio * consts.omega_n0
     if wheel_feedback == "none":
-        return attitude_gains(omega_n, c.zeta)
-    if wheel_feedback == "velocity":
-        return wheel_velocity_gains(consts, omega_n, c.zeta, c.alpha)
-    return wheel_angle_gains(consts, omega_n, c.zeta, c.alpha)
+        gains = attitude_gains(omega_n, c.zeta)
+    elif wheel_feedback == "velocity":
+        gains = wheel_velocity_gains(consts, omega_n, c.zeta, c.alpha)
+    else:
+        gains = wheel_angle_gains(consts, omega_n, c.zeta, c.alpha)
+    if not all(math.isfinite(v) for v in gains.as_dict().values()):
+        raise ParamError(f"controller gains are not finite for omega_n = {omega_n:g} rad/s "
+                         f"(controller.omega_n_ratio = {c.omega_n_ratio:g})")
+    return gains
 
 
 #: controller name -> wheel feedback of its state regulator
-WHEEL_FEEDBACK = {"nonlinear": "velocity", "nonlinear-angle": "angle", "nonlinear-attitude": "none",
+CONTROLLER_WHEEL_FEEDBACK = {"nonlinear": "velocity", "nonlinear-angle": "angle", "nonlinear-attitude": "none",
                   "linear": "velocity"}
-
-
-def cubli_tilt_rad(qpos: Sequence[float]) -> float:
-    """Tilt of the body diagonal from the vertical, in plain floats (called at every recorded sample)."""
-    w, x, y, z = qpos[0], qpos[1], qpos[2], qpos[3]
-    up_z = (2.0 * (x * z - w * y) + 2.0 * (y * z + w * x) + 1.0 - 2.0 * (x * x + y * y)) * _INV_SQRT3
-    return math.acos(max(-1.0, min(1.0, up_z)))
 
 
 class WheelDragAndPivotFriction:
@@ -78,8 +78,12 @@ class WheelDragAndPivotFriction:
 
     def __call__(self, qpos, qvel, qfrc) -> None:
         c = self.c_d
-        w1, w2, w3 = qvel[3:6].tolist()
-        qfrc[3:6] = (-c * w1 * abs(w1), -c * w2 * abs(w2), -c * w3 * abs(w3))
+        w = qvel[3]
+        qfrc[3] = -c * w * abs(w)
+        w = qvel[4]
+        qfrc[4] = -c * w * abs(w)
+        w = qvel[5]
+        qfrc[5] = -c * w * abs(w)
         if self.b:
             q0, q1, q2, q3 = qpos[0], qpos[1], qpos[2], qpos[3]
             ux, uy, uz = 2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1), 1.0 - 2.0 * (q1 * q1 + q2 * q2)
@@ -95,9 +99,6 @@ class CubliSpec(RobotSpec):
     qvel_labels = ("omega_x", "omega_y", "omega_z", "omega_1", "omega_2", "omega_3")
     ctrl_labels = ("tau_1", "tau_2", "tau_3")
     wheel_dofs = (3, 4, 5)
-
-    def default_params_path(self) -> Path:
-        return plant_mod.DEFAULT_PARAMS
 
     def load_params(self, path=None, overrides=()) -> Params:
         return plant_mod.load(path, overrides)
@@ -123,7 +124,7 @@ class CubliSpec(RobotSpec):
             return ZeroTorque(3)
         plant = CubliPlant.from_params(params)
         reference = ConstantAttitude(reference_quaternion(params))
-        feedback = WHEEL_FEEDBACK[name]
+        feedback = CONTROLLER_WHEEL_FEEDBACK[name]
         gains = make_gains(params, feedback)
         if name == "linear":
             return LinearRegulator(plant, gains, reference, feedback)
@@ -134,7 +135,7 @@ class CubliSpec(RobotSpec):
         return scenarios.initial_state(tilt_deg)
 
     def tilt_rad(self, qpos) -> float:
-        return cubli_tilt_rad(qpos)
+        return scenarios.tilt_of(qpos)
 
     def make_simulation(self, params: Params, controller):
         from cubli_mj.robots.cubli import builder
@@ -143,12 +144,12 @@ class CubliSpec(RobotSpec):
         plant = CubliPlant.from_params(params)
         model = builder.compile_model(params)
         passive = WheelDragAndPivotFriction(plant) if (plant.c_d or plant.b) else None
-        limits = MotorLimits(params.motor.torque_limit, params.motor.no_load_speed, wheel_dofs=(3, 4, 5))
+        limits = MotorLimits(params.motor.torque_limit, params.motor.no_load_speed, wheel_dofs=self.wheel_dofs)
         return Simulation(
             model, controller, limits,
             control_rate_hz=params.controller.rate_hz,
             record_rate_hz=params.simulation.record_rate_hz,
-            tilt_rad=cubli_tilt_rad,
+            tilt_rad=scenarios.tilt_of,
             divergence_tilt_rad=math.radians(params.simulation.divergence_tilt_deg),
             passive=passive,
         )
@@ -181,9 +182,8 @@ class CubliSpec(RobotSpec):
     def log_series(self, params: Params, trajectory) -> dict:
         q_r = reference_quaternion(params)
         q = trajectory.qpos[:, :4]
-        # q_e = q-bar o q_r (6.5) for every sample
-        q_e = np.array([quat.multiply(quat.conjugate(qk), q_r) for qk in q])
-        tilt = np.degrees([cubli_tilt_rad(qk) for qk in q])
+        q_e = quat.multiply(quat.conjugate(q), q_r)  # q_e = q-bar o q_r (6.5), every sample
+        tilt = np.degrees([scenarios.tilt_of(qk) for qk in q])
         w, tau = trajectory.qvel, trajectory.ctrl
         return {
             "tilt [deg]": {"tilt": tilt},

@@ -15,6 +15,7 @@ from cubli_mj import quaternion as quat
 
 #: the body diagonal, along which the centre of mass lies (4.95)
 DIAGONAL = np.ones(3) / math.sqrt(3.0)
+_INV_SQRT3 = 1.0 / math.sqrt(3.0)
 #: eigenaxis e_u of the upright rotation (4.132)
 E_UP = np.array([math.sqrt(2.0) / 2.0, -math.sqrt(2.0) / 2.0, 0.0])
 #: rotation angle phi_u = acos(sqrt(3)/3) from the identity to upright (4.134)
@@ -38,9 +39,12 @@ def q_tilted(tilt_rad: float) -> np.ndarray:
 
 
 def tilt_of(q) -> float:
-    """Angle [rad] between the body diagonal (pivot -> centre of mass) and the world vertical."""
-    up = quat.rotate(q, DIAGONAL)
-    return math.acos(max(-1.0, min(1.0, up[2])))
+    """Angle [rad] between the body diagonal (pivot -> centre of mass) and the world vertical, for a
+    quaternion or a qpos (its first four entries); plain floats, as it runs at every recorded sample."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    # (R(q) d)_z with d = (1, 1, 1)/sqrt(3): the third row of R summed, over sqrt(3)
+    up_z = (2.0 * (x * z - w * y) + 2.0 * (y * z + w * x) + 1.0 - 2.0 * (x * x + y * y)) * _INV_SQRT3
+    return math.acos(max(-1.0, min(1.0, up_z)))
 
 
 def initial_state(tilt_deg: float = 0.0, omega=(0.0, 0.0, 0.0), wheel_rates=(0.0, 0.0, 0.0)):
