@@ -1,0 +1,112 @@
+"""The 6-DOF reaction-wheel pendulum as the shared machinery sees it.
+
+Layout (also in the README):
+
+=========  ========================================================================================
+``qpos``   ``[q_w, q_x, q_y, q_z, theta_1, theta_2, theta_3]``: the ball joint's quaternion (body -> world), then
+           the wheel angles relative to the body [rad]
+``qvel``   ``[omega_x, omega_y, omega_z, omega_1, omega_2, omega_3]``: body angular velocity in the body frame,
+           then the wheel rates relative to the body [rad/s]
+``ctrl``   ``[tau_1, tau_2, tau_3]``: motor torque on wheel i (axes x, y, z at P) [N m]; the reaction acts on
+           the body. The paper's tau has the opposite sign (``scenarios.py``).
+=========  ========================================================================================
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cubli_mj.params import ParamError, Params
+from cubli_mj.robot import RobotSpec
+from cubli_mj.robots.pendulum6dof import plant as plant_mod
+from cubli_mj.robots.pendulum6dof import scenarios
+
+CONTROLLERS = ("lqr-exact-wheels", "lqr-exact", "lqr", "none")
+
+
+class PendulumSpec(RobotSpec):
+    name = "pendulum6dof"
+    controllers = CONTROLLERS
+    default_duration_s = 5.0
+    qpos_labels = ("q_w", "q_x", "q_y", "q_z", "theta_1", "theta_2", "theta_3")
+    qvel_labels = ("omega_x", "omega_y", "omega_z", "omega_1", "omega_2", "omega_3")
+    ctrl_labels = ("tau_1", "tau_2", "tau_3")
+    wheel_dofs = (3, 4, 5)
+
+    def load_params(self, path=None, overrides=()) -> Params:
+        return plant_mod.load(path, overrides)
+
+    def mjcf_xml(self, params: Params) -> str:
+        from cubli_mj.robots.pendulum6dof import builder
+
+        return builder.to_xml(params)
+
+    def urdf_xml(self, params: Params) -> str:
+        from cubli_mj.robots.pendulum6dof import urdf
+
+        return urdf.to_urdf(params)
+
+    def make_controller(self, name: str, params: Params):
+        from controllers.pendulum6dof.lqr import make_controller
+        from controllers.zero import ZeroTorque
+
+        if name not in CONTROLLERS:
+            raise ParamError(f"unknown controller {name!r} for the pendulum6dof; allowed: {', '.join(CONTROLLERS)}")
+        if name == "none":
+            return ZeroTorque(3)
+        return make_controller(name, params)
+
+    def initial_state(self, params: Params, tilt_deg: float, rng: np.random.Generator):
+        """--tilt DEG sets phi = theta = psi = DEG, at rest (Fig. 7 uses 5 deg); deterministic."""
+        return scenarios.initial_state((tilt_deg, tilt_deg, tilt_deg))
+
+    def tilt_rad(self, qpos) -> float:
+        return scenarios.tilt_of(qpos)
+
+    def make_simulation(self, params: Params, controller):
+        from cubli_mj.robots.pendulum6dof import builder
+        from cubli_mj.simulation import MotorLimits, Simulation
+
+        limits = MotorLimits(params.motor.torque_limit, params.motor.no_load_speed, wheel_dofs=self.wheel_dofs)
+        return Simulation(
+            builder.compile_model(params), controller, limits,
+            control_rate_hz=params.controller.rate_hz,
+            record_rate_hz=params.simulation.record_rate_hz,
+            tilt_rad=scenarios.tilt_of,
+            divergence_tilt_rad=math.radians(params.simulation.divergence_tilt_deg),
+        )
+
+    def crosscheck(self, params: Params) -> list:
+        from cubli_mj.robots.pendulum6dof import crosscheck
+
+        return crosscheck.run_all(params)
+
+    def linearize(self, params: Params) -> dict:
+        from cubli_mj.robots.pendulum6dof import crosscheck
+
+        return crosscheck.linearization_report(params)
+
+    def summary_details(self, params: Params, trajectory) -> dict:
+        angles = np.degrees(scenarios.euler_from_quaternion(trajectory.qpos[-1, :4]))
+        return {
+            "final_euler_deg": {"phi": float(angles[0]), "theta": float(angles[1]), "psi": float(angles[2])},
+            "phi_sensor_offset_deg": params.controller.phi_sensor_offset_deg,
+            "wheel_gain_fraction": params.controller.wheel_gain_fraction,
+        }
+
+    def log_series(self, params: Params, trajectory) -> dict:
+        x = np.array([scenarios.paper_state(qp, qv) for qp, qv in zip(trajectory.qpos, trajectory.qvel)])
+        tilt = np.degrees([scenarios.tilt_of(q) for q in trajectory.qpos[:, :4]])
+        w, tau = trajectory.qvel, trajectory.ctrl
+        return {
+            "tilt [deg]": {"tilt": tilt},
+            "Euler angles [deg]": {n: np.degrees(x[:, k]) for k, n in enumerate(("phi", "theta", "psi"))},
+            "Euler rates [rad/s]": {n: x[:, 3 + k] for k, n in enumerate(("phi_dot", "theta_dot", "psi_dot"))},
+            "wheel speeds [rad/s]": {f"omega_{k + 1}": w[:, 3 + k] for k in range(3)},
+            "motor torques [N m]": {f"tau_{k + 1}": tau[:, k] for k in range(3)},
+        }
+
+
+ROBOT = PendulumSpec()
