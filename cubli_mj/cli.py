@@ -92,6 +92,15 @@ def _build_parser() -> argparse.ArgumentParser:
         c.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
         c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
 
+    q = sub.add_parser("lqr", help="the robot's LQR design: computed gains against the seed's, stability bounds",
+                       description="Print the LQR gains computed from the model (Q = C^T C, R = I for the "
+                                   "pendulum), the seed's printed gains entry by entry, and the Routh-Hurwitz bounds "
+                                   "of the wheel-speed feedback.")
+    q.add_argument("robot", help="robot name (pendulum6dof)")
+    q.add_argument("--json", action="store_true", help="print JSON (default: the same as indented JSON)")
+    q.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
+    q.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
+
     k = sub.add_parser("bench", help="wall time of a controlled simulation against bare mj_step",
                        description="Time bare mj_step and the controlled simulation on the same model, side by "
                                    "side in one run, and report the overhead ratio and the realtime factor.")
@@ -207,6 +216,12 @@ def cmd_crosscheck(args) -> int:
     return EXIT_OK if all(r.passed for r in results) else EXIT_FAILED
 
 
+def cmd_lqr(args) -> int:
+    robot, params = _load(args)
+    print(json.dumps(robot.lqr_report(params), indent=2))
+    return EXIT_OK
+
+
 def cmd_bench(args) -> int:
     from cubli_mj import bench
 
@@ -226,7 +241,7 @@ def cmd_bench(args) -> int:
 
 
 COMMANDS = {"simulate": cmd_simulate, "build": cmd_build, "linearize": cmd_linearize,
-            "crosscheck": cmd_crosscheck, "bench": cmd_bench}
+            "crosscheck": cmd_crosscheck, "lqr": cmd_lqr, "bench": cmd_bench}
 
 
 def main(argv=None) -> int:

@@ -71,3 +71,10 @@ class RobotSpec(abc.ABC):
     @abc.abstractmethod
     def log_series(self, params: Params, trajectory) -> dict:
         """Plot panels for the rerun log: ``{panel title: {line name: (N,) array}}``."""
+
+    def lqr_report(self, params: Params) -> dict:
+        """The robot's LQR design (gains, the seed's gains, bounds) for ``cubli-mj lqr``; robots without one
+        say so."""
+        from cubli_mj.params import ParamError
+
+        raise ParamError(f"the {self.name} has no LQR design; robots with one: pendulum6dof")

@@ -157,6 +157,7 @@ def test_bad_paths_exit_2_with_one_line(tmp_path, capsys):
     (["simulate", "cubli", "--duration", "1e-6"], "shorter than one physics step"),
     (["simulate", "cubli", "--set", "motor.torque_limit=0.8"], "exceeds what the current limit gives"),
     (["bench", "--controller", "pid"], "unknown controller 'pid'"),
+    (["lqr", "cubli"], "has no LQR design"),
 ])
 def test_more_bad_input_exits_2_with_one_line(argv, needle, capsys, tmp_path):
     code, _, err = run_cli(capsys, *argv, *(["--out", str(tmp_path / "o")] if argv[0] == "simulate" else []))
