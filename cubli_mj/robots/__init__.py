@@ -8,7 +8,7 @@ import importlib
 from cubli_mj.params import ParamError
 
 #: robot name -> module that defines ``ROBOT`` (a :class:`cubli_mj.robot.RobotSpec`)
-ROBOTS = {"cubli": "cubli_mj.robots.cubli.robot"}
+ROBOTS = {"cubli": "cubli_mj.robots.cubli.robot", "pendulum6dof": "cubli_mj.robots.pendulum6dof.robot"}
 
 
 def get_robot(name: str):

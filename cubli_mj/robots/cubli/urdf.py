@@ -25,20 +25,19 @@ What URDF cannot express:
   and the motor's torque limit and no-load speed as ``<limit effort velocity>``.
 
 The visuals are the MJCF's geoms, taken from the compiled model with their poses, sizes and colours, so both
-files draw the same Cubli. Every number is written by yourdfpy as ``str`` of a float64, the shortest string
-that reads back to the same double.
+files draw the same Cubli (``cubli_mj.urdf_util``, shared with the other robots). Every number is written by
+yourdfpy as ``str`` of a float64, the shortest string that reads back to the same double.
 """
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 import yourdfpy
-from lxml import etree
 
 from cubli_mj.params import Params
 from cubli_mj.robots.cubli import builder
 from cubli_mj.robots.cubli.plant import CubliPlant
+from cubli_mj.urdf_util import inertial, pose, to_string, visuals
 
 PIVOT_COMMENT = (
     " The Cubli balances on the pivot vertex O, a spherical joint, which URDF cannot express. The root link"
@@ -46,49 +45,6 @@ PIVOT_COMMENT = (
     " O. Frame: origin at O, axes along the three cube edges meeting there, wheel i about axis i (Bobrow Figs."
     " 8, 17-19). "
 )
-
-_GEOMETRY = {
-    mujoco.mjtGeom.mjGEOM_BOX: lambda size: yourdfpy.Geometry(box=yourdfpy.Box(size=2.0 * size)),
-    mujoco.mjtGeom.mjGEOM_CYLINDER: lambda size: yourdfpy.Geometry(
-        cylinder=yourdfpy.Cylinder(radius=float(size[0]), length=2.0 * float(size[1]))),
-    mujoco.mjtGeom.mjGEOM_SPHERE: lambda size: yourdfpy.Geometry(sphere=yourdfpy.Sphere(radius=float(size[0]))),
-}
-
-
-def _pose(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
-    """The 4x4 homogeneous transform yourdfpy takes as an ``origin``."""
-    pose = np.eye(4)
-    pose[:3, :3] = rotation
-    pose[:3, 3] = translation
-    return pose
-
-
-def _visuals(model: mujoco.MjModel, body_name: str) -> list:
-    """The geoms of MJCF body ``body_name`` as URDF visuals, in that body's frame (the link's frame).
-
-    MuJoCo's box and cylinder sizes are half-extents; URDF cylinders lie along their local z, as MuJoCo's do,
-    so the geom's orientation carries over unchanged. The colours stay float32, as MuJoCo stores them, so that
-    they print as written in ``builder.py``.
-    """
-    body = model.body(body_name).id
-    visuals = []
-    for g in range(model.body_geomadr[body], model.body_geomadr[body] + model.body_geomnum[body]):
-        geom = model.geom(g)
-        rotation = np.empty(9)
-        mujoco.mju_quat2Mat(rotation, geom.quat)
-        visuals.append(yourdfpy.Visual(
-            name=geom.name,
-            origin=_pose(rotation.reshape(3, 3), geom.pos),
-            geometry=_GEOMETRY[int(geom.type[0])](geom.size),
-            material=yourdfpy.Material(name=geom.name, color=yourdfpy.Color(rgba=geom.rgba.copy())),
-        ))
-    return visuals
-
-
-def _inertial(mass: float, com: np.ndarray, diag: np.ndarray) -> yourdfpy.Inertial:
-    """Mass at ``com`` (link frame) with the diagonal inertia ``diag`` about it, axes along the link's."""
-    return yourdfpy.Inertial(origin=_pose(np.eye(3), com), mass=mass, inertia=np.diag(diag))
-
 
 def build_urdf(params: Params) -> yourdfpy.URDF:
     """The Cubli as a ``yourdfpy.URDF`` (no scene graph, nothing to load)."""
@@ -98,17 +54,17 @@ def build_urdf(params: Params) -> yourdfpy.URDF:
     props = builder.mass_properties(params)
 
     mass, com, diag = props["structure"]
-    links = [yourdfpy.Link(name="cubli", inertial=_inertial(mass, com, diag), visuals=_visuals(model, "cubli"))]
+    links = [yourdfpy.Link(name="cubli", inertial=inertial(mass, com, diag), visuals=visuals(model, "cubli"))]
     joints = []
     for i in range(3):
         name = f"wheel_{i + 1}"
         mass, com, diag = props[name]
         origin = builder.wheel_position(i, plant.l)
-        links.append(yourdfpy.Link(name=name, inertial=_inertial(mass, com - origin, diag),
-                                   visuals=_visuals(model, name)))
+        links.append(yourdfpy.Link(name=name, inertial=inertial(mass, com - origin, diag),
+                                   visuals=visuals(model, name)))
         joints.append(yourdfpy.Joint(
             name=name, type="continuous", parent="cubli", child=name,
-            origin=_pose(np.eye(3), origin), axis=builder.AXES[i].copy(),
+            origin=pose(np.eye(3), origin), axis=builder.AXES[i].copy(),
             dynamics=yourdfpy.Dynamics(damping=plant.b_w, friction=plant.tau_c),
             limit=yourdfpy.Limit(effort=motor.torque_limit, velocity=motor.no_load_speed),
         ))
@@ -117,11 +73,5 @@ def build_urdf(params: Params) -> yourdfpy.URDF:
 
 
 def to_urdf(params: Params) -> str:
-    """The URDF text of the Cubli, with the comment on the missing pivot joint before ``<robot>``.
-
-    yourdfpy's ``write_xml_string`` cannot pretty-print (it forwards its keyword arguments as positional
-    ones), so the element tree is serialized here.
-    """
-    tree = build_urdf(params).write_xml()
-    tree.getroot().addprevious(etree.Comment(PIVOT_COMMENT))
-    return etree.tostring(tree, xml_declaration=True, encoding="UTF-8", pretty_print=True).decode("utf-8")
+    """The URDF text of the Cubli, with the comment on the missing pivot joint before ``<robot>``."""
+    return to_string(build_urdf(params), PIVOT_COMMENT)

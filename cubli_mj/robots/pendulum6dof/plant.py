@@ -118,6 +118,7 @@ def structure_properties(params: Params) -> tuple[float, float, np.ndarray]:
         raise ParamError(f"{src}: [wheel] mass = {w.mass:g}: three wheels weigh more than [pendulum] mass = {p.mass:g}")
     z_s = (p.mass * p.com_height - 3.0 * w.mass * L) / m_s
     if z_s <= 0:
+        # a counterweight below the pivot is physical, but not for a pendulum standing on a ball joint on the floor
         raise ParamError(f"{src}: [geometry] wheel_height = {L:g} m puts the wheels so high that the structure's "
                          "centre of mass would have to lie below the pivot; lower it or lighten the wheels")
     wheels_x = w.inertia_axial + 2.0 * w.inertia_transverse + 3.0 * w.mass * L**2
@@ -133,7 +134,7 @@ def structure_properties(params: Params) -> tuple[float, float, np.ndarray]:
     if I_x <= 0 or I_z <= 0 or I_z > 2.0 * I_x:
         raise ParamError(
             f"{src}: no rigid structure fits: it would need inertia ({I_x:.3g}, {I_x:.3g}, {I_z:.3g}) kg m^2 about "
-            "its centre of mass; change [geometry] wheel_height or the [wheel] mass")
+            "its centre of mass; change [geometry] wheel_height, the [wheel] mass or the [wheel] inertias")
     return m_s, z_s, np.array([I_x, I_x, I_z])
 
 
