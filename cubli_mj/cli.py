@@ -97,7 +97,7 @@ def _build_parser() -> argparse.ArgumentParser:
                                    "pendulum), the seed's printed gains entry by entry, and the Routh-Hurwitz bounds "
                                    "of the wheel-speed feedback.")
     q.add_argument("robot", help="robot name (pendulum6dof)")
-    q.add_argument("--json", action="store_true", help="print JSON (default: the same as indented JSON)")
+    q.add_argument("--json", action="store_true", help="print everything as JSON instead of the summary table")
     q.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
     q.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
 
@@ -218,7 +218,21 @@ def cmd_crosscheck(args) -> int:
 
 def cmd_lqr(args) -> int:
     robot, params = _load(args)
-    print(json.dumps(robot.lqr_report(params), indent=2))
+    report = robot.lqr_report(params)
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return EXIT_OK
+    lines = [f"{robot.name}: {report['design']}", f"convention: {report['convention']}", "",
+             f"{'gain':<22} {'computed':>11} {'seed':>9} {'difference':>11}"]
+    for e in report["K_entries"]:
+        lines.append(f"{e['row'] + ' / ' + e['column']:<22} {e['computed']:>11.4f} {e['paper_20']:>9.2f} "
+                     f"{e['difference']:>+11.4f}")
+    lines += ["", f"{'channel':<8} {'a':>9} {'b':>9} {'bound (24)':>11} {'wheel gain':>11}"]
+    for name, c in report["channels"].items():
+        lines.append(f"{name:<8} {c['a']:>9.4g} {c['b']:>9.4g} {c['wheel_gain_bound_24_derived']:>11.4g} "
+                     f"{c['wheel_gain']:>11.4g}")
+    lines += ["", report["wheel_feedback"]["law"], "(--json for A, B, the closed-loop eigenvalues and more)"]
+    print("\n".join(lines))
     return EXIT_OK
 
 

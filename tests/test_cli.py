@@ -185,3 +185,13 @@ def test_a_rerun_into_the_same_directory_leaves_nothing_stale(tmp_path, capsys):
 def test_bench_reports_a_diverging_run_in_one_line(capsys):
     code, _, err = run_cli(capsys, "bench", "--controller", "none", "--duration", "1", "--repeats", "1")
     assert code == 1 and err.count("\n") == 1 and "diverged" in err
+
+
+def test_lqr_pendulum_json_and_table(capsys):
+    code, out, _ = run_cli(capsys, "lqr", "pendulum6dof", "--json")
+    assert code == 0
+    report = json.loads(out)
+    assert report["K_paper_20"][0][0] == -3.64
+    assert report["K"][0][0] == pytest.approx(-3.636, abs=1e-3)
+    code, out, _ = run_cli(capsys, "lqr", "pendulum6dof")
+    assert code == 0 and "bound (24)" in out and "tau_x / phi_dot" in out
