@@ -61,8 +61,9 @@ def _build_parser() -> argparse.ArgumentParser:
     s.add_argument("--controller", help="control law (default: the robot's first); " + _controller_help())
     s.add_argument("--duration", type=float, metavar="S", help="simulated time [s] (default: the robot's, 5 s for "
                                                                  "the cubli)")
-    s.add_argument("--tilt", type=float, default=10.0, metavar="DEG",
-                   help="initial tilt from upright [deg], about the robot's reference horizontal axis (default 10)")
+    s.add_argument("--tilt", type=float, metavar="DEG",
+                   help="initial tilt [deg] (default: the robot's). cubli: from upright about the horizontal axis "
+                        "e_u of (4.139), default 10; pendulum6dof: phi = theta = psi = DEG as in Fig. 7, default 5")
     s.add_argument("--seed", type=_seed, default=0, metavar="N",
                    help="seed of the run's random generator (noise, disturbances); same seed, same run (default 0)")
     s.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
@@ -149,6 +150,7 @@ def cmd_simulate(args) -> int:
     if controller not in robot.controllers:
         raise ParamError(f"unknown controller {controller!r} for the {robot.name}; allowed: {', '.join(robot.controllers)}")
     duration = robot.default_duration_s if args.duration is None else args.duration
+    tilt = robot.default_tilt_deg if args.tilt is None else args.tilt
     out = args.out if args.out is not None else Path("runs") / f"{robot.name}-{controller}"
     if out.exists() and not out.is_dir():
         raise ParamError(f"--out {out}: exists and is not a directory")
@@ -156,7 +158,7 @@ def cmd_simulate(args) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ParamError(f"--out {out}: cannot create the directory ({exc.strerror or exc})") from None
-    result = run.simulate(robot, params, controller, duration, args.tilt, args.seed, args.set, out,
+    result = run.simulate(robot, params, controller, duration, tilt, args.seed, args.set, out,
                           rerun=not args.no_rerun, plot=not args.no_plot, progress=True)
     _print_summary(result.summary, out, result.written)
     return EXIT_FAILED if result.summary["diverged"] else EXIT_OK

@@ -21,6 +21,8 @@ class RobotSpec(abc.ABC):
     #: controller names accepted by ``make_controller``; the first is the default
     controllers: tuple[str, ...] = ()
     default_duration_s: float = 5.0
+    #: initial tilt of ``simulate`` when --tilt is not given [deg]
+    default_tilt_deg: float = 10.0
     #: joint-space layout, documented in the robot's module docstring
     qpos_labels: tuple[str, ...] = ()
     qvel_labels: tuple[str, ...] = ()

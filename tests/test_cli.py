@@ -195,3 +195,25 @@ def test_lqr_pendulum_json_and_table(capsys):
     assert report["K"][0][0] == pytest.approx(-3.636, abs=1e-3)
     code, out, _ = run_cli(capsys, "lqr", "pendulum6dof")
     assert code == 0 and "bound (24)" in out and "tau_x / phi_dot" in out
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["simulate", "pendulum6dof", "--controller", "pid"], "unknown controller 'pid'"),
+    (["simulate", "pendulum6dof", "--set", "pendulum.mass=-1"], "--set pendulum.mass"),
+    (["simulate", "pendulum6dof", "--set", "pendulum.inertia_reference=pivot"], "parallel-axis"),
+    (["simulate", "pendulum6dof", "--set", "geometry.wheel_height=2.0"], "wheel_height"),
+    (["simulate", "pendulum6dof", "--set", "wheel.inertia_axial=nan"], "finite"),
+])
+def test_pendulum_bad_input_exits_2_with_one_line(argv, needle, capsys, tmp_path):
+    code, _, err = run_cli(capsys, *argv, "--out", str(tmp_path / "o"))
+    assert code == 2 and err.count("\n") == 1 and needle in err and "Traceback" not in err
+
+
+def test_pendulum_simulate_and_divergence(tmp_path, capsys):
+    code, out, _ = run_cli(capsys, "simulate", "pendulum6dof", "--duration", "1", "--out", str(tmp_path / "a"))
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert code == 0 and summary["robot"] == "pendulum6dof" and summary["controller"] == "lqr-exact-wheels"
+    assert summary["requested_tilt_deg"] == 5.0  # Fig. 7's start by default
+    code, _, _ = run_cli(capsys, "simulate", "pendulum6dof", "--controller", "none", "--no-rerun",
+                         "--out", str(tmp_path / "b"))
+    assert code == 1 and json.loads((tmp_path / "b" / "summary.json").read_text())["diverged"] is True

@@ -30,6 +30,7 @@ class PendulumSpec(RobotSpec):
     name = "pendulum6dof"
     controllers = CONTROLLERS
     default_duration_s = 5.0
+    default_tilt_deg = 5.0  # Fig. 7: phi = theta = psi = 5 deg
     qpos_labels = ("q_w", "q_x", "q_y", "q_z", "theta_1", "theta_2", "theta_3")
     qvel_labels = ("omega_x", "omega_y", "omega_z", "omega_1", "omega_2", "omega_3")
     ctrl_labels = ("tau_1", "tau_2", "tau_3")
