@@ -72,6 +72,14 @@ class Field:
 
 Schema = Mapping[str, Mapping[str, Field]]
 
+#: the ``[simulation]`` section every robot has: what the shared runner reads
+SIMULATION_SECTION = {
+    "timestep": Field(float, "s", "positive", "physics timestep"),
+    "integrator": Field(str, check=("RK4", "implicitfast", "Euler"), doc="MuJoCo integrator"),
+    "divergence_tilt_deg": Field(float, "deg", "positive", "tilt beyond which a run has fallen"),
+    "record_rate_hz": Field(float, "Hz", "positive", "trajectory sample rate"),
+}
+
 
 class Section:
     """Read-only attribute access to one section's values (``params.wheel.mass``)."""

@@ -9,7 +9,7 @@ import pytest
 from cubli_mj import quaternion as quat
 from cubli_mj.robots.cubli import scenarios
 from cubli_mj.robots.cubli.analytic import CubliAnalytic
-from cubli_mj.robots.cubli.crosscheck import to_analytic_state
+from cubli_mj.mujoco_runs import to_gyrostat_state
 from cubli_mj.robots.cubli.plant import CubliPlant
 from cubli_mj.robots.cubli.robot import make_gains
 
@@ -147,7 +147,7 @@ def test_nonlinear_angle_drifts_with_the_yaw_angle_once_yaw_momentum_exists(cubl
     P = CubliPlant.from_params(p)
     omega0 = 0.05 * scenarios.DIAGONAL
     traj, _, c = simulate(cubli, p, "nonlinear-angle", 60.0, omega=omega0)
-    H_z = CubliAnalytic(P).momentum_vertical(to_analytic_state(traj.qpos[0], traj.qvel[0]))
+    H_z = CubliAnalytic(P).momentum_vertical(to_gyrostat_state(traj.qpos[0], traj.qvel[0]))
     g = c.gains
     yaw_rate = H_z / (P.I_spin + P.I_w - P.I_w * g.kp / g.kpw)
     wheel_rate = -g.kp * yaw_rate / g.kpw

@@ -16,6 +16,7 @@ import numpy as np
 from cubli_mj import quaternion as quat
 from cubli_mj.checks import CheckResult
 from cubli_mj.linearize import controller_jacobian, linearize_at_rest
+from cubli_mj.mujoco_runs import simulate_open_loop, to_gyrostat_state
 from cubli_mj.params import Params
 from cubli_mj.robots.cubli import builder, scenarios
 from cubli_mj.robots.cubli.analytic import CubliAnalytic, thesis_open_loop_poles
@@ -44,27 +45,6 @@ def _random_states(n: int, rng: np.random.Generator):
         q = rng.normal(size=4)
         q /= np.linalg.norm(q)
         yield q, rng.normal(scale=3.0, size=3), rng.uniform(-700, 700, size=3), rng.uniform(-0.5, 0.5, size=3)
-
-
-def to_analytic_state(qpos, qvel) -> np.ndarray:
-    return np.concatenate([qpos[0:4], qpos[4:7], qvel[0:3], qvel[3:6]])
-
-
-def simulate_mujoco(model, data, qpos, qvel, seconds: float, torque=None) -> np.ndarray:
-    """RK4 run of MuJoCo (no control callback: ``torque(t, x)`` is written to ctrl before each step, a
-    zero-order hold like the analytic model's). Returns (steps+1, 13) in the analytic layout."""
-    mujoco.mj_resetData(model, data)
-    data.qpos[:] = qpos
-    data.qvel[:] = qvel
-    steps = int(round(seconds / model.opt.timestep))
-    out = np.empty((steps + 1, 13))
-    out[0] = to_analytic_state(data.qpos, data.qvel)
-    for k in range(steps):
-        if torque is not None:
-            data.ctrl[:] = torque(data.time, out[k])
-        mujoco.mj_step(model, data)
-        out[k + 1] = to_analytic_state(data.qpos, data.qvel)
-    return out
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -204,8 +184,8 @@ def check_invariants(params: Params) -> list[CheckResult]:
     # Simulation 2 of 4.5.1: q(0) = identity, omega(0) = (1, 1, 1) (4.130), here with spinning wheels.
     qpos = np.array([1.0, 0, 0, 0, 0, 0, 0])
     qvel = np.array([1.0, 1.0, 1.0, 30.0, -20.0, 10.0])
-    for label, traj in (("MuJoCo", simulate_mujoco(model, data, qpos, qvel, seconds)),
-                        ("analytic", exact.simulate(to_analytic_state(qpos, qvel), dt, int(seconds / dt)))):
+    for label, traj in (("MuJoCo", simulate_open_loop(model, data, qpos, qvel, seconds)),
+                        ("analytic", exact.simulate(to_gyrostat_state(qpos, qvel), dt, int(seconds / dt)))):
         E = np.array([exact.energy(x) for x in traj])
         Hz = np.array([exact.momentum_vertical(x) for x in traj])
         results.append(CheckResult(
@@ -221,8 +201,8 @@ def check_invariants(params: Params) -> list[CheckResult]:
         ))
     # H_z' is conserved for the symmetric body when the wheels do not spin in space: omega_w = -omega.
     qvel_fixed = np.array([1.0, 1.0, 1.0, -1.0, -1.0, -1.0])
-    for label, traj in (("MuJoCo", simulate_mujoco(model, data, qpos, qvel_fixed, seconds)),
-                        ("analytic", exact.simulate(to_analytic_state(qpos, qvel_fixed), dt, int(seconds / dt)))):
+    for label, traj in (("MuJoCo", simulate_open_loop(model, data, qpos, qvel_fixed, seconds)),
+                        ("analytic", exact.simulate(to_gyrostat_state(qpos, qvel_fixed), dt, int(seconds / dt)))):
         Hd = np.array([exact.momentum_diagonal(x) for x in traj])
         results.append(CheckResult(
             f"{label} RK4: H_z' (4.129) over 10 s, wheels not spinning in space", float(np.max(np.abs(Hd - Hd[0]))),
@@ -242,14 +222,14 @@ def check_invariants(params: Params) -> list[CheckResult]:
     q0 = quat.from_axis_angle([1, 2, 3], 0.7)
     qpos0 = np.concatenate([q0, np.zeros(3)])
     qvel0 = np.array([0.5, -0.3, 0.8, 50.0, -40.0, 20.0])
-    x0 = to_analytic_state(qpos0, qvel0)
+    x0 = to_gyrostat_state(qpos0, qvel0)
     seconds = 5.0
     drift = {}
     for label, model_ in (("thesis", th0), ("analytic", ex0)):
         traj = model_.simulate(x0, dt, int(seconds / dt), torque)
         H = np.array([ex0.momentum_world(x) for x in traj])
         drift[label] = float(np.max(np.linalg.norm(H - H[0], axis=1)))
-    traj = simulate_mujoco(zero_g, zero_g_data, qpos0, qvel0, seconds, torque)
+    traj = simulate_open_loop(zero_g, zero_g_data, qpos0, qvel0, seconds, torque)
     H = np.array([ex0.momentum_world(x) for x in traj])
     drift["MuJoCo"] = float(np.max(np.linalg.norm(H - H[0], axis=1)))
     for label in ("MuJoCo", "analytic"):
@@ -274,13 +254,13 @@ def check_equilibria(params: Params) -> list[CheckResult]:
         return max(quat.angle_between(q0, x[0:4]) for x in traj)
 
     q_s = scenarios.q_hanging()
-    traj = simulate_mujoco(model, data, np.concatenate([q_s, zeros]), np.zeros(6), 10.0)
+    traj = simulate_open_loop(model, data, np.concatenate([q_s, zeros]), np.zeros(6), 10.0)
     results.append(CheckResult(
         "static equilibrium q_s (4.136) held for 10 s", attitude_drift(q_s, traj), 1e-12, "rad",
         "the hanging equilibrium is stable: only rounding of the zero gravity torque moves it",
     ))
     q_u = scenarios.q_upright()
-    traj = simulate_mujoco(model, data, np.concatenate([q_u, zeros]), np.zeros(6), 2.0)
+    traj = simulate_open_loop(model, data, np.concatenate([q_u, zeros]), np.zeros(6), 2.0)
     results.append(CheckResult(
         "static equilibrium q_u (4.137) held for 2 s", attitude_drift(q_u, traj), 1e-6, "rad",
         "upright is unstable (pole ~8.3 rad/s): rounding ~1e-16 grows by e^(8.3 t), ~1e-9 after 2 s, so the check "
@@ -289,7 +269,7 @@ def check_equilibria(params: Params) -> list[CheckResult]:
     # single spin (4.138): 2 pi rad/s about the diagonal; wheels free and initially at rest relative to the body
     spin = 2 * math.pi
     w0 = spin * scenarios.DIAGONAL
-    traj = simulate_mujoco(model, data, np.concatenate([q_u, zeros]), np.concatenate([w0, zeros]), 1.0)
+    traj = simulate_open_loop(model, data, np.concatenate([q_u, zeros]), np.concatenate([w0, zeros]), 1.0)
     q_end = traj[-1, 0:4]
     # after 1 s at 2 pi rad/s about the vertical the Cubli is back at q_u; the tilt stays zero
     tilt = max(scenarios.tilt_of(x[0:4]) for x in traj)
@@ -308,11 +288,11 @@ def check_equilibria(params: Params) -> list[CheckResult]:
     nutation_err = {}
     for name, rate in zip(("psi_1", "psi_2"), rates):
         w = 20 * math.pi * scenarios.DIAGONAL + rate * up_body
-        traj = simulate_mujoco(model, data, np.concatenate([q_ne, zeros]), np.concatenate([w, -w]), 2.0)
+        traj = simulate_open_loop(model, data, np.concatenate([q_ne, zeros]), np.concatenate([w, -w]), 2.0)
         nut = np.array([scenarios.tilt_of(x[0:4]) for x in traj])
         nutation_err[name] = float(np.max(np.abs(nut - theta)))
     w_thesis = np.array(THESIS_PRECESSION_OMEGA)
-    traj = simulate_mujoco(model, data, np.concatenate([q_ne, zeros]), np.concatenate([w_thesis, -w_thesis]), 2.0)
+    traj = simulate_open_loop(model, data, np.concatenate([q_ne, zeros]), np.concatenate([w_thesis, -w_thesis]), 2.0)
     nut = np.degrees([scenarios.tilt_of(x[0:4]) for x in traj])
     locked = steady_precession_rates(plant.I_tilt + plant.I_w, plant.I_spin + plant.I_w, plant.gravity_stiffness,
                                      20 * math.pi, theta)
@@ -348,8 +328,8 @@ def check_open_loop_trajectory(params: Params) -> list[CheckResult]:
         return 0.2 * np.array([math.sin(4 * t), math.cos(3 * t), -math.sin(5 * t)])
 
     seconds, dt = 0.5, model.opt.timestep
-    mj = simulate_mujoco(model, data, qpos, qvel, seconds, torque)
-    an = exact.simulate(to_analytic_state(qpos, qvel), dt, int(round(seconds / dt)), torque)
+    mj = simulate_open_loop(model, data, qpos, qvel, seconds, torque)
+    an = exact.simulate(to_gyrostat_state(qpos, qvel), dt, int(round(seconds / dt)), torque)
     att = max(quat.angle_between(a[0:4], b[0:4]) for a, b in zip(mj, an))
     why = ("both are RK4 with h = 1 ms and the same held inputs; they differ only in how the quaternion is "
            "integrated (MuJoCo on the manifold, the analytic model in R^4 then normalized), an O(h^4) difference "

@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from cubli_mj.params import Field, ParamError, Params, load_params
+from cubli_mj.params import SIMULATION_SECTION, Field, ParamError, Params, load_params
 
 DEFAULT_PARAMS = Path(__file__).resolve().parents[3] / "models" / "cubli.toml"
 
@@ -44,12 +44,7 @@ SCHEMA = {
     "environment": {
         "gravity": Field(float, "m/s^2", "nonnegative", "g"),
     },
-    "simulation": {
-        "timestep": Field(float, "s", "positive", "physics timestep"),
-        "integrator": Field(str, check=("RK4", "implicitfast", "Euler"), doc="MuJoCo integrator"),
-        "divergence_tilt_deg": Field(float, "deg", "positive", "tilt beyond which a run has fallen"),
-        "record_rate_hz": Field(float, "Hz", "positive", "trajectory sample rate"),
-    },
+    "simulation": SIMULATION_SECTION,
     "controller": {
         "rate_hz": Field(float, "Hz", "positive", "control rate"),
         "zeta": Field(float, "", "positive", "closed-loop damping ratio"),

@@ -53,7 +53,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cubli_mj.params import Field, ParamError, Params, load_params
+from cubli_mj.params import SIMULATION_SECTION, Field, ParamError, Params, load_params
 
 DEFAULT_PARAMS = Path(__file__).resolve().parents[3] / "models" / "kugle.toml"
 
@@ -106,12 +106,7 @@ SCHEMA = {
     "environment": {
         "gravity": Field(float, "m/s^2", "nonnegative", "g, Table 2.1"),
     },
-    "simulation": {
-        "timestep": Field(float, "s", "positive", "physics timestep"),
-        "integrator": Field(str, check=("RK4", "implicitfast", "Euler"), doc="MuJoCo integrator"),
-        "divergence_tilt_deg": Field(float, "deg", "positive", "tilt beyond which a run has fallen"),
-        "record_rate_hz": Field(float, "Hz", "positive", "trajectory sample rate"),
-    },
+    "simulation": SIMULATION_SECTION,
     "controller": {
         "rate_hz": Field(float, "Hz", "positive", "control rate, §7.3"),
         "smc_surface": Field(str, check=("quaternion_derivative", "angular_velocity"),

@@ -19,6 +19,7 @@ import numpy as np
 from cubli_mj import quaternion as quat
 from cubli_mj.checks import CheckResult
 from cubli_mj.linearize import linearize_at_rest
+from cubli_mj.mujoco_runs import simulate_open_loop, to_gyrostat_state
 from cubli_mj.params import Params
 from cubli_mj.robots.pendulum6dof import builder, scenarios
 from cubli_mj.robots.pendulum6dof.analytic import (EulerModel, euler_accelerations_from_omega_dot,
@@ -59,10 +60,6 @@ def qacc_of(model, data, qpos, qvel, ctrl) -> np.ndarray:
     data.qpos[:], data.qvel[:], data.ctrl[:] = qpos, qvel, ctrl
     mujoco.mj_forward(model, data)
     return data.qacc.copy()
-
-
-def to_gyrostat_state(qpos, qvel) -> np.ndarray:
-    return np.concatenate([qpos[0:4], qpos[4:7], qvel[0:3], qvel[3:6]])
 
 
 def _block_error(a, b) -> float:
@@ -314,22 +311,6 @@ def check_exact_linearization(params: Params) -> list[CheckResult]:
 
 
 # --- invariants ---------------------------------------------------------------------------------------------
-def simulate_mujoco(model, data, qpos, qvel, seconds: float, torque=None) -> np.ndarray:
-    """RK4 run of MuJoCo without a control callback (``torque(t, x)`` written to ctrl before each step, a
-    zero-order hold like the gyrostat's). Returns (steps+1, 13) in the gyrostat's layout."""
-    mujoco.mj_resetData(model, data)
-    data.qpos[:], data.qvel[:] = qpos, qvel
-    steps = int(round(seconds / model.opt.timestep))
-    out = np.empty((steps + 1, 13))
-    out[0] = to_gyrostat_state(data.qpos, data.qvel)
-    for k in range(steps):
-        if torque is not None:
-            data.ctrl[:] = torque(data.time, out[k])
-        mujoco.mj_step(model, data)
-        out[k + 1] = to_gyrostat_state(data.qpos, data.qvel)
-    return out
-
-
 def simulate_paper(euler: EulerModel, x0_mj: np.ndarray, dt: float, steps: int, torque) -> np.ndarray:
     """RK4 of the paper's (1) with its wheel rows, started from a gyrostat-layout state and returned in that
     layout (boundary conversions both ways); ``torque(t, x)`` in our convention, held over each step."""
@@ -367,7 +348,7 @@ def check_invariants(params: Params) -> list[CheckResult]:
     # from ~25 deg of tilt with body rates and spinning wheels: it falls and swings through the hanging position
     qpos, qvel = scenarios.initial_state((20.0, -15.0, 10.0), rates=(0.5, -0.3, 1.0), wheel_rates=(30.0, -20.0, 10.0))
     x0 = to_gyrostat_state(qpos, qvel)
-    for label, traj in (("MuJoCo", simulate_mujoco(model, data, qpos, qvel, seconds)),
+    for label, traj in (("MuJoCo", simulate_open_loop(model, data, qpos, qvel, seconds)),
                         ("Newton-Euler", exact.simulate(x0, dt, int(round(seconds / dt))))):
         E = np.array([exact.energy(x) for x in traj])
         peak = float(np.max(np.abs(traj[:, 7:10])))
@@ -395,7 +376,7 @@ def check_invariants(params: Params) -> list[CheckResult]:
     x0 = to_gyrostat_state(qpos0, qvel0)
     seconds = 5.0
     steps = int(round(seconds / dt))
-    trajs = {"MuJoCo": simulate_mujoco(zero_g, zero_g_data, qpos0, qvel0, seconds, torque),
+    trajs = {"MuJoCo": simulate_open_loop(zero_g, zero_g_data, qpos0, qvel0, seconds, torque),
              "Newton-Euler": ex0.simulate(x0, dt, steps, torque),
              "paper (1)": simulate_paper(EulerModel(plant0), x0, dt, steps, torque)}
     drift = {}
@@ -431,7 +412,7 @@ def check_open_loop_trajectory(params: Params) -> list[CheckResult]:
     seconds, dt = 0.5, model.opt.timestep
     steps = int(round(seconds / dt))
     x0 = to_gyrostat_state(qpos, qvel)
-    mj = simulate_mujoco(model, data, qpos, qvel, seconds, torque)
+    mj = simulate_open_loop(model, data, qpos, qvel, seconds, torque)
     ne = exact.simulate(x0, dt, steps, torque)
     paper = simulate_paper(EulerModel(plant), x0, dt, steps, torque)
     att = max(quat.angle_between(a[0:4], b[0:4]) for a, b in zip(mj, ne))

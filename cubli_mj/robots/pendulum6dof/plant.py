@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cubli_mj.params import Field, ParamError, Params, load_params
+from cubli_mj.params import SIMULATION_SECTION, Field, ParamError, Params, load_params
 
 DEFAULT_PARAMS = Path(__file__).resolve().parents[3] / "models" / "pendulum6dof.toml"
 
@@ -42,12 +42,7 @@ SCHEMA = {
         "no_load_speed": Field(float, "rad/s", "positive", "motor no-load speed (ASSUMED)"),
     },
     "environment": {"gravity": Field(float, "m/s^2", "nonnegative", "g, footnote 3")},
-    "simulation": {
-        "timestep": Field(float, "s", "positive", "physics timestep"),
-        "integrator": Field(str, check=("RK4", "implicitfast", "Euler"), doc="MuJoCo integrator"),
-        "divergence_tilt_deg": Field(float, "deg", "positive", "tilt beyond which a run has fallen"),
-        "record_rate_hz": Field(float, "Hz", "positive", "trajectory sample rate"),
-    },
+    "simulation": SIMULATION_SECTION,
     "controller": {
         "rate_hz": Field(float, "Hz", "positive", "control rate"),
         "wheel_gain_fraction": Field(float, "", "nonnegative", "wheel-speed gain / Routh-Hurwitz bound (24)"),
