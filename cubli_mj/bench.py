@@ -1,5 +1,6 @@
 """``cubli-mj bench``: the wall time of a controlled simulation against bare ``mj_step`` on the same model,
-measured side by side in one process (best of N repeats, so background load inflates neither side).
+measured side by side in one process (best of N repeats, so background load inflates neither side), from the
+robot's default start (as ``cubli-mj simulate ROBOT``).
 
 The design's target (design.md, "Performance budget"): controlled <= 1.3x bare, and >= 150x realtime.
 """
@@ -13,7 +14,6 @@ import time
 import mujoco
 import numpy as np
 
-BENCH_TILT_DEG = 10.0  # the default simulation's start
 TARGET_OVERHEAD = 1.3
 TARGET_REALTIME = 150.0
 
@@ -21,7 +21,7 @@ TARGET_REALTIME = 150.0
 def run(robot, params, controller_name: str, duration: float, repeats: int) -> dict:
     controller = robot.make_controller(controller_name, params)
     sim = robot.make_simulation(params, controller)
-    qpos, qvel = robot.initial_state(params, BENCH_TILT_DEG, np.random.default_rng(0))
+    qpos, qvel = robot.initial_state(params, robot.default_tilt_deg, np.random.default_rng(0))
     model = sim.model
     steps = int(round(duration / model.opt.timestep))
     bare, bare_loop, controlled = [], [], []

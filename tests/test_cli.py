@@ -217,3 +217,11 @@ def test_pendulum_simulate_and_divergence(tmp_path, capsys):
     code, _, _ = run_cli(capsys, "simulate", "pendulum6dof", "--controller", "none", "--no-rerun",
                          "--out", str(tmp_path / "b"))
     assert code == 1 and json.loads((tmp_path / "b" / "summary.json").read_text())["diverged"] is True
+
+
+@pytest.mark.parametrize("robot", ["cubli", "pendulum6dof"])
+def test_bench_runs_from_the_robots_default_start(robot, capsys):
+    code, out, _ = run_cli(capsys, "bench", robot, "--duration", "0.3", "--repeats", "1", "--json")
+    report = json.loads(out)
+    assert code == 0 and report["robot"] == robot and report["overhead_ratio"] > 1.0
+    assert report["us_per_step"]["bare"] > 0 and report["realtime_factor"] > 0
