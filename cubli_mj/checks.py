@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 
 @dataclass
 class CheckResult:
@@ -25,6 +27,19 @@ class CheckResult:
     def as_dict(self) -> dict:
         return {"name": self.name, "error": self.error, "tolerance": self.tolerance, "unit": self.unit,
                 "passed": self.passed, "why": self.why, "details": self.details}
+
+
+def match_poles(eigenvalues, designed, floor: float | None = None) -> tuple[float, float]:
+    """Pair each designed pole with its nearest unused eigenvalue; returns the largest distance (divided by
+    max(|designed pole|, floor) when ``floor`` is given) and the largest real part among the eigenvalues left
+    over (which must not be unstable)."""
+    left = list(eigenvalues)
+    worst = 0.0
+    for d in designed:
+        k = int(np.argmin([abs(e - d) for e in left]))
+        gap = abs(left.pop(k) - d)
+        worst = max(worst, gap if floor is None else gap / max(abs(d), floor))
+    return float(worst), float(max((e.real for e in left), default=-math.inf))
 
 
 def format_table(results: list[CheckResult]) -> str:

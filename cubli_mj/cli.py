@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -221,20 +222,7 @@ def cmd_crosscheck(args) -> int:
 def cmd_lqr(args) -> int:
     robot, params = _load(args)
     report = robot.lqr_report(params)
-    if args.json:
-        print(json.dumps(report, indent=2))
-        return EXIT_OK
-    lines = [f"{robot.name}: {report['design']}", f"convention: {report['convention']}", "",
-             f"{'gain':<22} {'computed':>11} {'seed':>9} {'difference':>11}"]
-    for e in report["K_entries"]:
-        lines.append(f"{e['row'] + ' / ' + e['column']:<22} {e['computed']:>11.4f} {e['paper_20']:>9.2f} "
-                     f"{e['difference']:>+11.4f}")
-    lines += ["", f"{'channel':<8} {'a':>9} {'b':>9} {'bound (24)':>11} {'wheel gain':>11}"]
-    for name, c in report["channels"].items():
-        lines.append(f"{name:<8} {c['a']:>9.4g} {c['b']:>9.4g} {c['wheel_gain_bound_24_derived']:>11.4g} "
-                     f"{c['wheel_gain']:>11.4g}")
-    lines += ["", report["wheel_feedback"]["law"], "(--json for A, B, the closed-loop eigenvalues and more)"]
-    print("\n".join(lines))
+    print(json.dumps(report["json"], indent=2) if args.json else report["text"])
     return EXIT_OK
 
 
@@ -267,6 +255,9 @@ def main(argv=None) -> int:
     except ParamError as exc:
         sys.stderr.write(f"cubli-mj: error: {exc}\n")
         return EXIT_BAD_INPUT
+    except BrokenPipeError:  # the output was piped into something that stopped reading (| head)
+        sys.stdout = open(os.devnull, "w")
+        return EXIT_OK
     except OSError as exc:  # e.g. the disk filled up while writing the artefacts
         sys.stderr.write(f"cubli-mj: error: could not write the output: {exc.strerror or exc}\n")
         return EXIT_FAILED

@@ -75,8 +75,11 @@ class RobotSpec(abc.ABC):
         """Plot panels for the rerun log: ``{panel title: {line name: (N,) array}}``."""
 
     def lqr_report(self, params: Params) -> dict:
-        """The robot's LQR design (gains, the seed's gains, bounds) for ``cubli-mj lqr``; robots without one
-        say so."""
+        """The robot's LQR design for ``cubli-mj lqr``: ``{"json": ..., "text": ...}``; robots without one say
+        so."""
         from cubli_mj.params import ParamError
 
-        raise ParamError(f"the {self.name} has no LQR design; robots with one: pendulum6dof")
+        from cubli_mj.robots import ROBOTS, get_robot
+
+        with_lqr = [n for n in ROBOTS if type(get_robot(n)).lqr_report is not RobotSpec.lqr_report]
+        raise ParamError(f"the {self.name} has no LQR design; robots with one: {', '.join(with_lqr)}")

@@ -122,13 +122,16 @@ def simulate(robot, params, controller_name: str, duration: float, tilt_deg: flo
     if not (math.isfinite(duration) and duration > 0):
         raise ParamError(f"--duration {duration}: must be a finite number of seconds > 0")
     limit = params.simulation.divergence_tilt_deg
-    if not (math.isfinite(tilt_deg) and abs(tilt_deg) < limit):
-        raise ParamError(f"--tilt {tilt_deg}: must be a finite angle with |tilt| < {limit:g} deg "
-                         "(simulation.divergence_tilt_deg)")
+    if not math.isfinite(tilt_deg):
+        raise ParamError(f"--tilt {tilt_deg}: must be a finite angle in degrees")
     rng = np.random.default_rng(seed)
+    qpos, qvel = robot.initial_state(params, tilt_deg, rng)
+    start = math.degrees(robot.tilt_rad(qpos))
+    if start >= limit:
+        raise ParamError(f"--tilt {tilt_deg:g}: starts {start:.1f} deg from upright, beyond "
+                         f"simulation.divergence_tilt_deg = {limit:g}")
     controller = robot.make_controller(controller_name, params)
     sim = robot.make_simulation(params, controller)
-    qpos, qvel = robot.initial_state(params, tilt_deg, rng)
     sim.set_state(qpos, qvel)
     traj = sim.run(duration, progress=progress)
     summary = summarize(robot, params, controller, traj, duration, tilt_deg, seed, overrides)

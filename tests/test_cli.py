@@ -203,6 +203,8 @@ def test_lqr_pendulum_json_and_table(capsys):
     (["simulate", "pendulum6dof", "--set", "pendulum.inertia_reference=pivot"], "parallel-axis"),
     (["simulate", "pendulum6dof", "--set", "geometry.wheel_height=2.0"], "wheel_height"),
     (["simulate", "pendulum6dof", "--set", "wheel.inertia_axial=nan"], "finite"),
+    (["simulate", "pendulum6dof", "--set", "controller.wheel_gain_fraction=1.2"], "Routh-Hurwitz bound"),
+    (["simulate", "pendulum6dof", "--tilt", "50"], "beyond simulation.divergence_tilt_deg"),
 ])
 def test_pendulum_bad_input_exits_2_with_one_line(argv, needle, capsys, tmp_path):
     code, _, err = run_cli(capsys, *argv, "--out", str(tmp_path / "o"))

@@ -357,5 +357,6 @@ def test_recovery_limits(params, gains, plant):
     assert limits["lqr"] - limits["lqr-exact"] > 0.1
     assert limits["lqr"] == pytest.approx(predicted, rel=0.01)
     torque_only = params.with_overrides({**NO_SPEED_LIMIT, "simulation.divergence_tilt_deg": 89.9})
-    assert recovers(torque_only, "lqr", 62.0) and recovers(torque_only, "lqr", 80.0)
+    # the nonlinearity is what separates them far from upright: bracket both limits from above and below
+    assert recovers(torque_only, "lqr", 83.5) and not recovers(torque_only, "lqr", 84.5)
     assert recovers(torque_only, "lqr-exact", 57.0) and not recovers(torque_only, "lqr-exact", 62.0)

@@ -62,8 +62,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
+from controllers.linear_quadratic import lqr_gain
 from cubli_mj.params import ParamError
 from cubli_mj.robots.pendulum6dof.analytic import EulerModel
 from cubli_mj.robots.pendulum6dof.plant import PendulumPlant
@@ -79,13 +79,6 @@ PAPER_K = np.array([
 ])
 #: the precision (20) is printed to: half a unit of its last digit
 PAPER_K_PRECISION = 0.005
-
-
-def lqr_gain(A, B, Q, R) -> tuple[np.ndarray, np.ndarray]:
-    """(K, P) of the infinite-horizon continuous LQR: K = R^-1 B^T P, P solving the CARE."""
-    P = scipy.linalg.solve_continuous_are(A, B, Q, R)
-    K = np.linalg.solve(R, B.T @ P)
-    return K, P
 
 
 def wheel_gain_bound(a: float, b: float, k: float, k_dot: float, b_alpha: float) -> float:
@@ -152,7 +145,6 @@ class LqrGains:
     A: np.ndarray  # (6, 6), standard linearization (9)
     B: np.ndarray  # (6, 3)
     K: np.ndarray  # (3, 6), u = v = -K x
-    P: np.ndarray  # (6, 6), the Riccati solution
     J_r: float
     channels: tuple[Channel, Channel, Channel]
     wheel_gain_fraction: float
@@ -197,12 +189,6 @@ class LqrGains:
         }
 
 
-def standard_linearization(model) -> tuple[np.ndarray, np.ndarray]:
-    """(A, B) of (9) from the analytic EulerModel (paper's convention)."""
-    A, B = model.linearization()
-    return np.asarray(A, dtype=float), np.asarray(B, dtype=float)
-
-
 def euler_model(params) -> EulerModel:
     """The paper's Euler-angle model (1) with the parameter file's numbers."""
     return EulerModel(PendulumPlant.from_params(params))
@@ -211,14 +197,17 @@ def euler_model(params) -> EulerModel:
 def design(params, model=None) -> LqrGains:
     """The LQR (17)-(20) and the wheel gains (24) from the parameters (module docstring)."""
     model = euler_model(params) if model is None else model
-    plant = PendulumPlant.from_params(params)
-    A, B = standard_linearization(model)
+    plant = model.plant
+    A, B = (np.asarray(m, dtype=float) for m in model.linearization())  # (9)
     ctrb = np.hstack([np.linalg.matrix_power(A, i) @ B for i in range(6)])  # (17)
     if np.linalg.matrix_rank(ctrb) < 6:
         raise ParamError("the pendulum's standard linearization (9) is not controllable (17)")
     C = np.hstack([np.eye(3), np.zeros((3, 3))])
-    K, P = lqr_gain(A, B, C.T @ C, np.eye(3))  # (19)
+    K = lqr_gain(A, B, C.T @ C, np.eye(3))  # (19)
     fraction = params.controller.wheel_gain_fraction
+    if fraction >= 1.0:
+        raise ParamError(f"controller.wheel_gain_fraction = {fraction:g}: the wheel-speed gain must stay below the "
+                         "Routh-Hurwitz bound (24), so the fraction must be < 1")
     b_alpha = 1.0 / plant.J_r  # (23)
     channels = []
     for i, name in enumerate(CHANNELS):
@@ -231,7 +220,7 @@ def design(params, model=None) -> LqrGains:
         # no gravity about the channel's axis (psi, or g = 0): wheel feedback cannot help (module docstring)
         k_w = fraction * bound if a > 0.0 else 0.0
         channels.append(Channel(name, a, b, b_alpha, k, k_dot, k_w))
-    return LqrGains(A=A, B=B, K=K, P=P, J_r=plant.J_r, channels=tuple(channels), wheel_gain_fraction=fraction,
+    return LqrGains(A=A, B=B, K=K, J_r=plant.J_r, channels=tuple(channels), wheel_gain_fraction=fraction,
                     phi_sensor_offset=math.radians(params.controller.phi_sensor_offset_deg))
 
 

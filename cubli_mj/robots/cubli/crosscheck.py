@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 from cubli_mj import quaternion as quat
-from cubli_mj.checks import CheckResult
+from cubli_mj.checks import CheckResult, match_poles
 from cubli_mj.linearize import controller_jacobian, linearize_at_rest
 from cubli_mj.mujoco_runs import simulate_open_loop, to_gyrostat_state
 from cubli_mj.params import Params
@@ -359,17 +359,6 @@ def closed_loop_poles(params: Params, controller_name: str):
     eig = np.linalg.eigvals(A + B @ K)
     g = controller.gains
     return eig, designed_tilt_poles(g.omega_n, g.zeta, g.alpha, CONTROLLER_WHEEL_FEEDBACK[controller_name])
-
-
-def match_poles(eigenvalues, designed) -> tuple[float, float]:
-    """Pair each designed pole with its nearest unused eigenvalue; returns the largest distance and the
-    largest real part among the eigenvalues left over (which must not be unstable)."""
-    left = list(eigenvalues)
-    worst = 0.0
-    for d in designed:
-        k = int(np.argmin([abs(e - d) for e in left]))
-        worst = max(worst, abs(left.pop(k) - d))
-    return float(worst), float(max((e.real for e in left), default=-math.inf))
 
 
 def check_closed_loop(params: Params) -> list[CheckResult]:

@@ -17,8 +17,8 @@ import mujoco
 import numpy as np
 
 from cubli_mj import quaternion as quat
-from cubli_mj.checks import CheckResult
-from cubli_mj.linearize import linearize_at_rest
+from cubli_mj.checks import CheckResult, match_poles
+from cubli_mj.linearize import controller_jacobian, linearize_at_rest
 from cubli_mj.mujoco_runs import simulate_open_loop, to_gyrostat_state
 from cubli_mj.params import Params
 from cubli_mj.robots.pendulum6dof import builder, scenarios
@@ -440,6 +440,34 @@ def check_open_loop_trajectory(params: Params) -> list[CheckResult]:
     ]
 
 
+def check_closed_loop(params: Params) -> list[CheckResult]:
+    """MuJoCo linearized with each LQR controller in the loop (A + B K, finite differences of both) against the
+    closed-loop poles the design places on the paper's (9)."""
+    from controllers.pendulum6dof.lqr import design
+    from cubli_mj.robots.pendulum6dof.robot import ROBOT
+
+    model = builder.compile_model(params)
+    qpos = np.concatenate([[1.0, 0.0, 0.0, 0.0], np.zeros(3)])
+    A, B = linearize_at_rest(model, qpos)
+    gains = design(params)
+    results = []
+    for name, wheels in (("lqr", False), ("lqr-exact", False), ("lqr-exact-wheels", True)):
+        K = controller_jacobian(ROBOT.make_controller(name, params), model, qpos)
+        eig = np.linalg.eigvals(A + B @ K)
+        designed = gains.closed_loop_eigenvalues(wheels)
+        err, others = match_poles(eig, designed, floor=1.0)  # relative; absolute for poles within 1 rad/s of 0
+        results.append(CheckResult(
+            f"closed loop {name}: MuJoCo poles = the design's on (9)", max(err, others), 1.5e-2, "relative",
+            "the design uses (9), whose 1/J the plant has as 1/J_bar (P4): poles move by up to J_r/J_z = 1.1 % "
+            "(the psi channel), the wheels' coupling adds less; the remaining poles (wheel angles, and the wheel "
+            "rates without wheel feedback) must not be unstable (error = larger of the relative mismatch and their "
+            "max real part)",
+            {"designed": [_fmt(z) for z in designed], "mujoco": [_fmt(z) for z in sorted(eig, key=lambda z: (z.real, z.imag))],
+             "max_real_of_other_poles": others},
+        ))
+    return results
+
+
 def run_all(params: Params) -> list[CheckResult]:
     return [
         check_inertia(params),
@@ -449,6 +477,7 @@ def run_all(params: Params) -> list[CheckResult]:
         *check_exact_linearization(params),
         *check_invariants(params),
         *check_open_loop_trajectory(params),
+        *check_closed_loop(params),
     ]
 
 

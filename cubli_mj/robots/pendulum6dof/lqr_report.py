@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 
+from controllers.linear_quadratic import lqr_gain
+
 from controllers.pendulum6dof import lqr
 from cubli_mj.params import Params
 from cubli_mj.robots.pendulum6dof.plant import PendulumPlant
@@ -31,7 +33,7 @@ def channel_k_dot(mgz: float, J_x: float) -> float:
     solved with the Riccati equation (not the closed form), for an inertia J_x about the pivot."""
     A = np.array([[0.0, 1.0], [mgz / J_x, 0.0]])
     B = np.array([[0.0], [-1.0 / J_x]])
-    K, _ = lqr.lqr_gain(A, B, np.diag([1.0, 0.0]), np.eye(1))
+    K = lqr_gain(A, B, np.diag([1.0, 0.0]), np.eye(1))
     return float(-K[0, 1])
 
 
@@ -99,3 +101,18 @@ def lqr_report(params: Params) -> dict:
         },
         "phi_sensor_offset_deg": math.degrees(gains.phi_sensor_offset),
     }
+
+
+def format_report(report: dict) -> str:
+    """The table ``cubli-mj lqr pendulum6dof`` prints (``--json`` prints ``report`` itself)."""
+    lines = [f"pendulum6dof: {report['design']}", f"convention: {report['convention']}", "",
+             f"{'gain':<22} {'computed':>11} {'(20)':>9} {'difference':>11}"]
+    for e in report["K_entries"]:
+        lines.append(f"{e['row'] + ' / ' + e['column']:<22} {e['computed']:>11.4f} {e['paper_20']:>9.2f} "
+                     f"{e['difference']:>+11.4f}")
+    lines += ["", f"{'channel':<8} {'a':>9} {'b':>9} {'bound (24)':>11} {'wheel gain':>11}"]
+    for name, c in report["channels"].items():
+        lines.append(f"{name:<8} {c['a']:>9.4g} {c['b']:>9.4g} {c['wheel_gain_bound_24_derived']:>11.4g} "
+                     f"{c['wheel_gain']:>11.4g}")
+    lines += ["", report["wheel_feedback"]["law"], "(--json for A, B, the closed-loop eigenvalues and more)"]
+    return "\n".join(lines)

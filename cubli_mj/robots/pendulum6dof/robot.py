@@ -90,9 +90,10 @@ class PendulumSpec(RobotSpec):
         return crosscheck.linearization_report(params)
 
     def lqr_report(self, params: Params) -> dict:
-        from cubli_mj.robots.pendulum6dof.lqr_report import lqr_report
+        from cubli_mj.robots.pendulum6dof.lqr_report import format_report, lqr_report
 
-        return lqr_report(params)
+        report = lqr_report(params)
+        return {"json": report, "text": format_report(report)}
 
     def summary_details(self, params: Params, trajectory) -> dict:
         angles = np.degrees(scenarios.euler_from_quaternion(trajectory.qpos[-1, :4]))

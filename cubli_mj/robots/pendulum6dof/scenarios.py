@@ -11,12 +11,14 @@ with generalized forces Q = -E^T tau, where (reading off (1))
 
     E(phi, theta, psi) = [[cos th cos psi, -sin psi, 0], [cos th sin psi, cos psi, 0], [-sin th, 0, 1]]
 
-maps the angle rates to the paper's body rates. No right-handed rotation sequence has this E: it is minus the
-E of R_bw = Rx(-phi) Ry(-theta) Rz(-psi) (checked numerically in tests/test_pendulum_scenarios.py). So the
-paper's convention is ours mirrored, every sign reversed: its angles are minus the right-handed intrinsic
-x-y-z angles of the body, its body rates are -omega, its torques act on the body with the opposite sign to
-ours, and its wheel angles are minus the wheels' absolute angles. The functions below convert at the boundary;
-nothing else in the project uses the paper's signs.
+maps the angle rates to the paper's body rates. This E is the *space-frame* angular velocity of the fixed-axis
+rotation Rz(psi) Ry(theta) Rx(phi) (Fig. 2(a) rotates "around the X axis", a fixed axis), used in (1) as if
+it were the body-frame one; equivalently, it is minus the body-frame E of R_bw = Rx(-phi) Ry(-theta) Rz(-psi)
+(checked numerically in tests/test_pendulum_scenarios.py). So the paper's convention is ours mirrored, every
+sign reversed: its angles are minus the right-handed intrinsic x-y-z angles of the body, its body rates are
+-omega, its torques act on the body with the opposite sign to ours, and its wheel angles are minus the wheels'
+absolute angles. The functions below convert at the boundary; nothing else in the project uses the paper's
+signs.
 """
 
 from __future__ import annotations
@@ -69,7 +71,7 @@ def paper_state(qpos, qvel) -> np.ndarray:
 
 def tilt_of(q) -> float:
     """Angle [rad] between the rod (body z) and the world vertical, plain floats (runs at every sample)."""
-    w, x, y, _z = q[0], q[1], q[2], q[3]
+    x, y = q[1], q[2]
     return math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y))))
 
 
