@@ -148,8 +148,7 @@ def cmd_simulate(args) -> int:
 
     robot, params = _load(args)
     controller = args.controller or robot.controllers[0]
-    if controller not in robot.controllers:
-        raise ParamError(f"unknown controller {controller!r} for the {robot.name}; allowed: {', '.join(robot.controllers)}")
+    robot.check_controller(controller)
     duration = robot.default_duration_s if args.duration is None else args.duration
     tilt = robot.default_tilt_deg if args.tilt is None else args.tilt
     out = args.out if args.out is not None else Path("runs") / f"{robot.name}-{controller}"
@@ -233,8 +232,7 @@ def cmd_bench(args) -> int:
     if not (math.isfinite(args.duration) and args.duration > 0) or args.repeats < 1:
         raise ParamError("bench: --duration must be > 0 s and --repeats >= 1")
     controller = args.controller or robot.controllers[0]
-    if controller not in robot.controllers:
-        raise ParamError(f"unknown controller {controller!r} for the {robot.name}; allowed: {', '.join(robot.controllers)}")
+    robot.check_controller(controller)
     report = bench.run(robot, params, controller, args.duration, args.repeats)
     if report["diverged"]:
         sys.stderr.write(f"cubli-mj: bench run diverged ({report['divergence_reason']}): the timing would not be "

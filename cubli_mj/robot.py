@@ -6,6 +6,7 @@ A robot sub-package defines one :class:`RobotSpec` subclass instance named ``ROB
 from __future__ import annotations
 
 import abc
+import importlib
 from pathlib import Path
 from typing import Sequence
 
@@ -14,10 +15,23 @@ import numpy as np
 from cubli_mj.params import Params
 
 
+#: the joint-space layout of a body on a ball joint carrying three wheels on hinges (Cubli, pendulum)
+PIVOT_AND_THREE_WHEELS = {
+    "qpos_labels": ("q_w", "q_x", "q_y", "q_z", "theta_1", "theta_2", "theta_3"),
+    "qvel_labels": ("omega_x", "omega_y", "omega_z", "omega_1", "omega_2", "omega_3"),
+    "ctrl_labels": ("tau_1", "tau_2", "tau_3"),
+    "wheel_dofs": (3, 4, 5),
+}
+
+
 class RobotSpec(abc.ABC):
-    """Interface of a robot. Subclasses set the class attributes and implement the methods."""
+    """Interface of a robot. Subclasses set the class attributes and implement the abstract methods; the
+    parameter file, MJCF and URDF come from the robot's package (``package``), which holds ``plant.py``
+    (``load``), ``builder.py`` (``to_xml``) and ``urdf.py`` (``to_urdf``)."""
 
     name: str = ""
+    #: the robot's sub-package, e.g. "cubli_mj.robots.cubli"
+    package: str = ""
     #: controller names accepted by ``make_controller``; the first is the default
     controllers: tuple[str, ...] = ()
     default_duration_s: float = 5.0
@@ -30,17 +44,25 @@ class RobotSpec(abc.ABC):
     #: qvel indices of the wheel rates
     wheel_dofs: tuple[int, ...] = ()
 
-    @abc.abstractmethod
+    def _module(self, name: str):
+        return importlib.import_module(f"{self.package}.{name}")
+
     def load_params(self, path: Path | str | None = None, overrides: Sequence[str] = ()) -> Params:
-        """See the class docstring."""
+        """The validated parameter file (default ``models/<robot>.toml``) with ``--set`` overrides."""
+        return self._module("plant").load(path, overrides)
 
-    @abc.abstractmethod
     def mjcf_xml(self, params: Params) -> str:
-        """See the class docstring."""
+        return self._module("builder").to_xml(params)
 
-    @abc.abstractmethod
     def urdf_xml(self, params: Params) -> str:
-        """See the class docstring."""
+        return self._module("urdf").to_urdf(params)
+
+    def check_controller(self, name: str) -> None:
+        """ParamError (one line) unless ``name`` is one of this robot's controllers."""
+        from cubli_mj.params import ParamError
+
+        if name not in self.controllers:
+            raise ParamError(f"unknown controller {name!r} for the {self.name}; allowed: {', '.join(self.controllers)}")
 
     @abc.abstractmethod
     def make_controller(self, name: str, params: Params):

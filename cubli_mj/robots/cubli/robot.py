@@ -21,8 +21,7 @@ import numpy as np
 
 from cubli_mj import quaternion as quat
 from cubli_mj.params import ParamError, Params
-from cubli_mj.robot import RobotSpec
-from cubli_mj.robots.cubli import plant as plant_mod
+from cubli_mj.robot import PIVOT_AND_THREE_WHEELS, RobotSpec
 from cubli_mj.robots.cubli import scenarios
 from cubli_mj.robots.cubli.plant import CubliPlant
 
@@ -93,33 +92,18 @@ class WheelDragAndPivotFriction:
 
 class CubliSpec(RobotSpec):
     name = "cubli"
+    package = "cubli_mj.robots.cubli"
+    qpos_labels, qvel_labels = PIVOT_AND_THREE_WHEELS["qpos_labels"], PIVOT_AND_THREE_WHEELS["qvel_labels"]
+    ctrl_labels, wheel_dofs = PIVOT_AND_THREE_WHEELS["ctrl_labels"], PIVOT_AND_THREE_WHEELS["wheel_dofs"]
     controllers = CONTROLLERS
     default_duration_s = 5.0
-    qpos_labels = ("q_w", "q_x", "q_y", "q_z", "theta_1", "theta_2", "theta_3")
-    qvel_labels = ("omega_x", "omega_y", "omega_z", "omega_1", "omega_2", "omega_3")
-    ctrl_labels = ("tau_1", "tau_2", "tau_3")
-    wheel_dofs = (3, 4, 5)
-
-    def load_params(self, path=None, overrides=()) -> Params:
-        return plant_mod.load(path, overrides)
-
-    def mjcf_xml(self, params: Params) -> str:
-        from cubli_mj.robots.cubli import builder
-
-        return builder.to_xml(params)
-
-    def urdf_xml(self, params: Params) -> str:
-        from cubli_mj.robots.cubli import urdf
-
-        return urdf.to_urdf(params)
 
     def make_controller(self, name: str, params: Params):
         from controllers.cubli.linear import LinearRegulator
         from controllers.cubli.quaternion_regulator import ConstantAttitude, QuaternionRegulator
         from controllers.zero import ZeroTorque
 
-        if name not in CONTROLLERS:
-            raise ParamError(f"unknown controller {name!r} for the cubli; allowed: {', '.join(CONTROLLERS)}")
+        self.check_controller(name)
         if name == "none":
             return ZeroTorque(3)
         plant = CubliPlant.from_params(params)

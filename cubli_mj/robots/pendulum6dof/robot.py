@@ -18,9 +18,8 @@ import math
 
 import numpy as np
 
-from cubli_mj.params import ParamError, Params
-from cubli_mj.robot import RobotSpec
-from cubli_mj.robots.pendulum6dof import plant as plant_mod
+from cubli_mj.params import Params
+from cubli_mj.robot import PIVOT_AND_THREE_WHEELS, RobotSpec
 from cubli_mj.robots.pendulum6dof import scenarios
 
 CONTROLLERS = ("lqr-exact-wheels", "lqr-exact", "lqr", "none")
@@ -28,33 +27,18 @@ CONTROLLERS = ("lqr-exact-wheels", "lqr-exact", "lqr", "none")
 
 class PendulumSpec(RobotSpec):
     name = "pendulum6dof"
+    package = "cubli_mj.robots.pendulum6dof"
+    qpos_labels, qvel_labels = PIVOT_AND_THREE_WHEELS["qpos_labels"], PIVOT_AND_THREE_WHEELS["qvel_labels"]
+    ctrl_labels, wheel_dofs = PIVOT_AND_THREE_WHEELS["ctrl_labels"], PIVOT_AND_THREE_WHEELS["wheel_dofs"]
     controllers = CONTROLLERS
     default_duration_s = 5.0
     default_tilt_deg = 5.0  # Fig. 7: phi = theta = psi = 5 deg
-    qpos_labels = ("q_w", "q_x", "q_y", "q_z", "theta_1", "theta_2", "theta_3")
-    qvel_labels = ("omega_x", "omega_y", "omega_z", "omega_1", "omega_2", "omega_3")
-    ctrl_labels = ("tau_1", "tau_2", "tau_3")
-    wheel_dofs = (3, 4, 5)
-
-    def load_params(self, path=None, overrides=()) -> Params:
-        return plant_mod.load(path, overrides)
-
-    def mjcf_xml(self, params: Params) -> str:
-        from cubli_mj.robots.pendulum6dof import builder
-
-        return builder.to_xml(params)
-
-    def urdf_xml(self, params: Params) -> str:
-        from cubli_mj.robots.pendulum6dof import urdf
-
-        return urdf.to_urdf(params)
 
     def make_controller(self, name: str, params: Params):
         from controllers.pendulum6dof.lqr import make_controller
         from controllers.zero import ZeroTorque
 
-        if name not in CONTROLLERS:
-            raise ParamError(f"unknown controller {name!r} for the pendulum6dof; allowed: {', '.join(CONTROLLERS)}")
+        self.check_controller(name)
         if name == "none":
             return ZeroTorque(3)
         return make_controller(name, params)
