@@ -14,6 +14,10 @@ from cubli_mj.robots import get_robot
 from cubli_mj.robots.cubli import builder, urdf
 from cubli_mj.robots.cubli.plant import CubliPlant
 
+from link_properties import mujoco_frame, mujoco_mass_properties, quat_mat, urdf_frame, urdf_mass_properties
+
+ROOT = "cubli"
+
 REL = 1e-12
 BODIES = ("cubli", "wheel_1", "wheel_2", "wheel_3")
 WHEELS = BODIES[1:]
@@ -46,46 +50,6 @@ def robot(xml, tmp_path_factory):
     path = tmp_path_factory.mktemp("urdf") / "cubli.urdf"
     path.write_text(xml)
     return yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False)
-
-
-def quat_mat(quat) -> np.ndarray:
-    mat = np.empty(9)
-    mujoco.mju_quat2Mat(mat, np.asarray(quat, dtype=float))
-    return mat.reshape(3, 3)
-
-
-def mujoco_frame(model, name):
-    """Rotation and origin of MuJoCo body ``name``'s frame in the cubli body frame."""
-    body = model.body(name).id
-    if name == "cubli":
-        return np.eye(3), np.zeros(3)
-    assert model.body_parentid[body] == model.body("cubli").id
-    return quat_mat(model.body_quat[body]), model.body_pos[body].copy()
-
-
-def mujoco_mass_properties(model, name):
-    """Mass, centre of mass and full inertia about it of MuJoCo body ``name``, in the cubli frame."""
-    body = model.body(name).id
-    rotation, origin = mujoco_frame(model, name)
-    principal = rotation @ quat_mat(model.body_iquat[body])
-    com = origin + rotation @ model.body_ipos[body]
-    return model.body_mass[body], com, principal @ np.diag(model.body_inertia[body]) @ principal.T
-
-
-def urdf_frame(robot, name) -> np.ndarray:
-    """4x4 pose of URDF link ``name``'s frame in the root link's frame."""
-    if name == "cubli":
-        return np.eye(4)
-    joint = robot.joint_map[name]
-    assert joint.parent == "cubli" and joint.child == name
-    return joint.origin
-
-
-def urdf_mass_properties(robot, name):
-    """Mass, centre of mass and full inertia about it of URDF link ``name``, in the root link's frame."""
-    inertial = robot.link_map[name].inertial
-    pose = urdf_frame(robot, name) @ inertial.origin
-    return inertial.mass, pose[:3, 3], pose[:3, :3] @ inertial.inertia @ pose[:3, :3].T
 
 
 def test_loads_cleanly_from_file_and_string(robot, xml, caplog):
@@ -121,8 +85,8 @@ def test_numbers_round_trip_exactly(params, robot):
 
 @pytest.mark.parametrize("name", BODIES)
 def test_mass_properties_match_mujoco(model, robot, name):
-    mj_mass, mj_com, mj_inertia = mujoco_mass_properties(model, name)
-    mass, com, inertia = urdf_mass_properties(robot, name)
+    mj_mass, mj_com, mj_inertia = mujoco_mass_properties(model, name, ROOT)
+    mass, com, inertia = urdf_mass_properties(robot, name, ROOT)
     assert_close(mass, mj_mass)
     assert_close(com, mj_com)
     assert_close(inertia, mj_inertia)
@@ -132,8 +96,8 @@ def test_mass_properties_match_mujoco(model, robot, name):
 def test_wheel_joints_match_mujoco(params, model, robot, name):
     joint, urdf_joint = model.joint(name), robot.joint_map[name]
     assert joint.type[0] == mujoco.mjtJoint.mjJNT_HINGE and urdf_joint.type == "continuous"
-    rotation, origin = mujoco_frame(model, name)
-    pose = urdf_frame(robot, name)
+    rotation, origin = mujoco_frame(model, name, ROOT)
+    pose = urdf_frame(robot, name, ROOT)
     assert_close(pose[:3, 3], origin + rotation @ joint.pos)
     assert_close(pose[:3, :3] @ urdf_joint.axis, rotation @ joint.axis)
     dof = joint.dofadr[0]
@@ -179,7 +143,7 @@ def test_total_inertia_about_pivot_is_bobrows(params, robot):
     plant = CubliPlant.from_params(params)
     total_mass, inertia_O = 0.0, np.zeros((3, 3))
     for name in BODIES:
-        mass, com, inertia = urdf_mass_properties(robot, name)
+        mass, com, inertia = urdf_mass_properties(robot, name, ROOT)
         total_mass += mass
         inertia_O += inertia + mass * (com @ com * np.eye(3) - np.outer(com, com))
     I_c_bar = np.full((3, 3), plant.I_bar_xy)

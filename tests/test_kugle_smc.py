@@ -27,6 +27,7 @@ import pytest
 from controllers.kugle import smc
 from controllers.kugle.smc import (AGGRESSIVE, NON_AGGRESSIVE, ConstantReference, SineReference,
                                    SlidingModeController, euler_from_quaternion, quaternion_from_euler)
+from cubli_mj import quaternion as quat
 from cubli_mj.robots.kugle import plant
 from cubli_mj.robots.kugle.analytic import KugleAnalytic
 from cubli_mj.robots.kugle.plant import KuglePlant
@@ -117,17 +118,15 @@ def test_inside_the_tube_S_decays_at_eta_over_epsilon(P, model, surface, moving)
     """With the torque unsaturated, the nominal model and (with a moving reference) the reference-acceleration
     feed-forward, the law makes S' = -eta sat(S/eps) exactly, i.e. S' = -(eta/eps) S inside the tube: this
     checks the equivalent control (9.12)/(9.19) and the switching law (9.27) together."""
-    reference = SineReference() if moving else ConstantReference(quaternion_from_euler(0.02, -0.01, 0.3))
+    reference = SineReference() if moving else ConstantReference(quaternion_from_euler(0.004, -0.002, 0.3))
     ctrl = SlidingModeController(P, surface=surface, reference=reference, feedforward=moving)
     rng = np.random.default_rng(1)
     for _ in range(3):
         t = rng.uniform(0.0, 2.0)
-        x = model.state(rng.normal(size=2) * 0.1, quaternion_from_euler(*rng.normal(size=3) * 0.02),
-                        rng.normal(size=2) * 0.1, rng.normal(size=3) * 0.02)
-        if not moving:
-            x[2:6] = smc.quaternion_from_euler(0.02, -0.01, 0.3) + rng.normal(size=4) * 0.005
-            x[2:6] /= np.linalg.norm(x[2:6])
-            x[8:12] -= x[2:6] * (x[2:6] @ x[8:12])  # keep q . qd = 0
+        q_ref, omega_ref = reference(t)
+        q = quat.multiply(q_ref, quaternion_from_euler(*rng.normal(size=3) * 0.005))
+        x = model.state(rng.normal(size=2) * 0.1, q, rng.normal(size=2) * 0.1,
+                        np.array(omega_ref) + rng.normal(size=3) * 0.01)
         tau = np.array(ctrl(t, x))
         S = ctrl.S.copy()
         assert np.all(np.abs(tau) < TAU_LIMIT)

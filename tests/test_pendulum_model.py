@@ -24,6 +24,10 @@ from cubli_mj import quaternion as quat
 from cubli_mj.params import ParamError
 from cubli_mj.robots.pendulum6dof import builder, plant, urdf
 
+from link_properties import mujoco_frame, mujoco_mass_properties, quat_mat, urdf_frame, urdf_mass_properties
+
+ROOT = "pendulum"
+
 REL = 1e-12
 BODIES = ("pendulum", "wheel_1", "wheel_2", "wheel_3")
 WHEELS = BODIES[1:]
@@ -282,44 +286,6 @@ def robot(xml, tmp_path_factory):
     return yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False)
 
 
-def quat_mat(q) -> np.ndarray:
-    mat = np.empty(9)
-    mujoco.mju_quat2Mat(mat, np.asarray(q, dtype=float))
-    return mat.reshape(3, 3)
-
-
-def mujoco_frame(model, name):
-    """Rotation and origin of MuJoCo body ``name``'s frame in the pendulum body frame."""
-    if name == "pendulum":
-        return np.eye(3), np.zeros(3)
-    body = model.body(name).id
-    assert model.body_parentid[body] == model.body("pendulum").id
-    return quat_mat(model.body_quat[body]), model.body_pos[body].copy()
-
-
-def mujoco_mass_properties(model, name):
-    """Mass, centre of mass and full inertia about it of MuJoCo body ``name``, in the pendulum frame."""
-    body = model.body(name).id
-    rotation, origin = mujoco_frame(model, name)
-    principal = rotation @ quat_mat(model.body_iquat[body])
-    com = origin + rotation @ model.body_ipos[body]
-    return model.body_mass[body], com, principal @ np.diag(model.body_inertia[body]) @ principal.T
-
-
-def urdf_frame(robot, name) -> np.ndarray:
-    if name == "pendulum":
-        return np.eye(4)
-    joint = robot.joint_map[name]
-    assert joint.parent == "pendulum" and joint.child == name
-    return joint.origin
-
-
-def urdf_mass_properties(robot, name):
-    inertial = robot.link_map[name].inertial
-    pose = urdf_frame(robot, name) @ inertial.origin
-    return inertial.mass, pose[:3, 3], pose[:3, :3] @ inertial.inertia @ pose[:3, :3].T
-
-
 def test_urdf_loads_cleanly_from_file_and_string(robot, xml, caplog):
     assert sorted(robot.link_map) == sorted(BODIES)
     assert set(robot.link_map) - {joint.child for joint in robot.robot.joints} == {"pendulum"}  # the root
@@ -352,8 +318,8 @@ def test_urdf_numbers_round_trip_exactly(params, robot):
 
 @pytest.mark.parametrize("name", BODIES)
 def test_urdf_mass_properties_match_mujoco(model, robot, name):
-    mj_mass, mj_com, mj_inertia = mujoco_mass_properties(model, name)
-    mass, com, inertia = urdf_mass_properties(robot, name)
+    mj_mass, mj_com, mj_inertia = mujoco_mass_properties(model, name, ROOT)
+    mass, com, inertia = urdf_mass_properties(robot, name, ROOT)
     assert_close(mass, mj_mass)
     assert_close(com, mj_com)
     assert_close(inertia, mj_inertia)
@@ -363,8 +329,8 @@ def test_urdf_mass_properties_match_mujoco(model, robot, name):
 def test_urdf_wheel_joints_match_mujoco(params, model, robot, name):
     joint, urdf_joint = model.joint(name), robot.joint_map[name]
     assert joint.type[0] == mujoco.mjtJoint.mjJNT_HINGE and urdf_joint.type == "continuous"
-    rotation, origin = mujoco_frame(model, name)
-    pose = urdf_frame(robot, name)
+    rotation, origin = mujoco_frame(model, name, ROOT)
+    pose = urdf_frame(robot, name, ROOT)
     assert_close(pose[:3, 3], origin + rotation @ joint.pos)
     assert_close(pose[:3, :3] @ urdf_joint.axis, rotation @ joint.axis)
     dof = joint.dofadr[0]
@@ -400,7 +366,7 @@ def test_urdf_lumped_values_are_the_papers(params, robot):
     """Sum of the links moved to O: mass m, centre of mass (0, 0, z_G), inertia diag(J_x,O, J_x,O, J_z)."""
     total_mass, first_moment, inertia_O = 0.0, np.zeros(3), np.zeros((3, 3))
     for name in BODIES:
-        mass, com, inertia = urdf_mass_properties(robot, name)
+        mass, com, inertia = urdf_mass_properties(robot, name, ROOT)
         total_mass += mass
         first_moment += mass * com
         inertia_O += inertia + mass * (com @ com * np.eye(3) - np.outer(com, com))
