@@ -20,7 +20,6 @@ PIVOT_AND_THREE_WHEELS = {
     "qpos_labels": ("q_w", "q_x", "q_y", "q_z", "theta_1", "theta_2", "theta_3"),
     "qvel_labels": ("omega_x", "omega_y", "omega_z", "omega_1", "omega_2", "omega_3"),
     "ctrl_labels": ("tau_1", "tau_2", "tau_3"),
-    "wheel_dofs": (3, 4, 5),
 }
 
 
@@ -41,8 +40,6 @@ class RobotSpec(abc.ABC):
     qpos_labels: tuple[str, ...] = ()
     qvel_labels: tuple[str, ...] = ()
     ctrl_labels: tuple[str, ...] = ()
-    #: qvel indices of the wheel rates
-    wheel_dofs: tuple[int, ...] = ()
 
     def _module(self, name: str):
         return importlib.import_module(f"{self.package}.{name}")

@@ -44,7 +44,7 @@ def summarize(robot, params, controller, traj: Trajectory, requested_duration: f
               seed: int, overrides: Sequence[str]) -> dict:
     """The run's ``summary.json`` (the design card's required keys, then details)."""
     tilt = np.degrees([robot.tilt_rad(q) for q in traj.qpos])
-    wheel = traj.qvel[:, robot.wheel_dofs]
+    wheel = traj.wheel_speed
     band = max(0.02 * abs(tilt[0]), 0.1)
     simulated = float(traj.t[-1] - traj.t[0]) if len(traj.t) > 1 else 0.0
     summary = {
@@ -96,6 +96,7 @@ def write_artifacts(out: Path, robot, params, sim, traj: Trajectory, summary: di
     with atomic_path(out / "trajectory.npz") as tmp, open(tmp, "wb") as f:
         np.savez_compressed(
             f, t=traj.t, qpos=traj.qpos, qvel=traj.qvel, ctrl=traj.ctrl, ctrl_requested=traj.controller_ctrl,
+            wheel_speed=traj.wheel_speed,
             tilt_deg=tilt, joint_names=np.array(traj.joint_names), actuator_names=np.array(traj.actuator_names),
             qpos_labels=np.array(robot.qpos_labels), qvel_labels=np.array(robot.qvel_labels),
             ctrl_labels=np.array(robot.ctrl_labels),

@@ -43,17 +43,18 @@ class Controller(Protocol):
 class MotorLimits:
     """Actuator limits of DC motors driving wheels: |tau| <= torque_limit, and in the direction that
     accelerates the wheel the available torque falls linearly to zero at the no-load speed (the motor's
-    speed-torque line), so a wheel can never be driven past ``no_load_speed``."""
+    speed-torque line), so a wheel can never be driven past ``no_load_speed`` (both at the wheel)."""
 
     torque_limit: float
     no_load_speed: float
-    wheel_dofs: tuple[int, ...]
 
-    def apply(self, tau: Sequence[float], qvel: Sequence[float], out: list) -> None:
+    def apply(self, tau: Sequence[float], speed: Sequence[float], out: list) -> None:
+        """Limit the torques ``tau`` of motors turning at ``speed`` (MuJoCo's actuator_velocity: the wheel
+        rates, through any gear) into ``out``."""
         limit, nl = self.torque_limit, self.no_load_speed
-        for k, dof in enumerate(self.wheel_dofs):
+        for k in range(len(out)):
             t = tau[k]
-            w = qvel[dof]
+            w = speed[k]
             hi = limit
             if t * w > 0.0:  # accelerating: the back-EMF leaves less torque as the speed rises
                 hi = limit * max(0.0, 1.0 - abs(w) / nl)
@@ -81,6 +82,7 @@ class Trajectory:
     qvel: np.ndarray
     ctrl: np.ndarray
     controller_ctrl: np.ndarray  # what the controller asked for, before the actuator limits
+    wheel_speed: np.ndarray  # MuJoCo's actuator_velocity: each motor's wheel rate [rad/s]
     joint_names: list[str]
     actuator_names: list[str]
     diverged: bool
@@ -150,7 +152,7 @@ class Simulation:
         qvel = d.qvel.tolist()
         requested = self.controller(d.time, qpos, qvel)
         self._requested[:] = requested
-        self.limits.apply(requested, qvel, self._limited)
+        self.limits.apply(requested, d.actuator_velocity.tolist(), self._limited)
         ctrl = d.ctrl
         for k, u in enumerate(self._limited):
             ctrl[k] = u
@@ -166,6 +168,7 @@ class Simulation:
         qvel_rec = np.empty((n_rec, m.nv))
         ctrl_rec = np.empty((n_rec, m.nu))
         req_rec = np.empty((n_rec, m.nu))
+        speed_rec = np.empty((n_rec, m.nu))
         self.controller.reset()
         self._next_tick = d.time
         diverged, reason = False, ""
@@ -179,6 +182,7 @@ class Simulation:
                     t_rec[rec] = d.time
                     qpos_rec[rec] = d.qpos
                     qvel_rec[rec] = d.qvel
+                    speed_rec[rec] = d.actuator_velocity
                     # until the step is taken, the row holds the input in force now (overwritten below)
                     ctrl_rec[rec] = d.ctrl
                     req_rec[rec] = self._requested
@@ -214,7 +218,7 @@ class Simulation:
         actuator_names = [m.actuator(a).name for a in range(m.nu)]
         return Trajectory(
             t=t_rec[:rec].copy(), qpos=qpos_rec[:rec].copy(), qvel=qvel_rec[:rec].copy(), ctrl=ctrl_rec[:rec].copy(),
-            controller_ctrl=req_rec[:rec].copy(), joint_names=joint_names, actuator_names=actuator_names,
+            controller_ctrl=req_rec[:rec].copy(), wheel_speed=speed_rec[:rec].copy(), joint_names=joint_names, actuator_names=actuator_names,
             diverged=diverged, divergence_reason=reason, wall_time_s=wall, warnings=warnings,
         )
 

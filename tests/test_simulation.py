@@ -80,7 +80,7 @@ def test_callback_is_cleared_after_a_run_and_after_an_error(cubli, cubli_params)
 
 
 def test_motor_limits():
-    lim = MotorLimits(torque_limit=0.5, no_load_speed=700.0, wheel_dofs=(0, 1, 2))
+    lim = MotorLimits(torque_limit=0.5, no_load_speed=700.0)
     out = [0.0] * 3
     lim.apply([2.0, -2.0, 0.1], [0.0, 0.0, 0.0], out)
     assert out == [0.5, -0.5, 0.1]

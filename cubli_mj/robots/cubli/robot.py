@@ -94,7 +94,7 @@ class CubliSpec(RobotSpec):
     name = "cubli"
     package = "cubli_mj.robots.cubli"
     qpos_labels, qvel_labels = PIVOT_AND_THREE_WHEELS["qpos_labels"], PIVOT_AND_THREE_WHEELS["qvel_labels"]
-    ctrl_labels, wheel_dofs = PIVOT_AND_THREE_WHEELS["ctrl_labels"], PIVOT_AND_THREE_WHEELS["wheel_dofs"]
+    ctrl_labels = PIVOT_AND_THREE_WHEELS["ctrl_labels"]
     controllers = CONTROLLERS
     default_duration_s = 5.0
 
@@ -128,7 +128,7 @@ class CubliSpec(RobotSpec):
         plant = CubliPlant.from_params(params)
         model = builder.compile_model(params)
         passive = WheelDragAndPivotFriction(plant) if (plant.c_d or plant.b) else None
-        limits = MotorLimits(params.motor.torque_limit, params.motor.no_load_speed, wheel_dofs=self.wheel_dofs)
+        limits = MotorLimits(params.motor.torque_limit, params.motor.no_load_speed)
         return Simulation(
             model, controller, limits,
             control_rate_hz=params.controller.rate_hz,

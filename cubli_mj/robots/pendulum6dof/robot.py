@@ -29,7 +29,7 @@ class PendulumSpec(RobotSpec):
     name = "pendulum6dof"
     package = "cubli_mj.robots.pendulum6dof"
     qpos_labels, qvel_labels = PIVOT_AND_THREE_WHEELS["qpos_labels"], PIVOT_AND_THREE_WHEELS["qvel_labels"]
-    ctrl_labels, wheel_dofs = PIVOT_AND_THREE_WHEELS["ctrl_labels"], PIVOT_AND_THREE_WHEELS["wheel_dofs"]
+    ctrl_labels = PIVOT_AND_THREE_WHEELS["ctrl_labels"]
     controllers = CONTROLLERS
     default_duration_s = 5.0
     default_tilt_deg = 5.0  # Fig. 7: phi = theta = psi = 5 deg
@@ -54,7 +54,7 @@ class PendulumSpec(RobotSpec):
         from cubli_mj.robots.pendulum6dof import builder
         from cubli_mj.simulation import MotorLimits, Simulation
 
-        limits = MotorLimits(params.motor.torque_limit, params.motor.no_load_speed, wheel_dofs=self.wheel_dofs)
+        limits = MotorLimits(params.motor.torque_limit, params.motor.no_load_speed)
         return Simulation(
             builder.compile_model(params), controller, limits,
             control_rate_hz=params.controller.rate_hz,
