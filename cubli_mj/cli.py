@@ -174,7 +174,9 @@ def cmd_build(args) -> int:
         for name in ROBOTS:
             robot = get_robot(name)
             params = robot.load_params()
-            for suffix, text in (("xml", robot.mjcf_xml(params)), ("urdf", robot.urdf_xml(params))):
+            writers = {"mjcf": ("xml", robot.mjcf_xml), "urdf": ("urdf", robot.urdf_xml)}
+            for suffix, write in (writers[f] for f in robot.formats):
+                text = write(params)
                 path = GENERATED / f"{name}.{suffix}"
                 with atomic_path(path) as tmp:
                     tmp.write_text(text)

@@ -31,6 +31,8 @@ class RobotSpec(abc.ABC):
     name: str = ""
     #: the robot's sub-package, e.g. "cubli_mj.robots.cubli"
     package: str = ""
+    #: the model formats ``cubli-mj build`` writes for it (models/generated/<robot>.xml, .urdf)
+    formats: tuple[str, ...] = ("mjcf", "urdf")
     #: controller names accepted by ``make_controller``; the first is the default
     controllers: tuple[str, ...] = ()
     default_duration_s: float = 5.0
@@ -53,6 +55,13 @@ class RobotSpec(abc.ABC):
 
     def urdf_xml(self, params: Params) -> str:
         return self._module("urdf").to_urdf(params)
+
+    def model_from_file(self, path):
+        """A compiled MuJoCo model of a saved MJCF file (robots whose model needs more than the XML, such as a
+        per-dof armature, override this)."""
+        import mujoco
+
+        return mujoco.MjModel.from_xml_path(str(path))
 
     def check_controller(self, name: str) -> None:
         """ParamError (one line) unless ``name`` is one of this robot's controllers."""

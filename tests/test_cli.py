@@ -227,3 +227,13 @@ def test_bench_runs_from_the_robots_default_start(robot, capsys):
     report = json.loads(out)
     assert code == 0 and report["robot"] == robot and report["overhead_ratio"] > 1.0
     assert report["us_per_step"]["bare"] > 0 and report["realtime_factor"] > 0
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["simulate", "kugle", "--controller", "lqr"], "unknown controller 'lqr'"),
+    (["build", "kugle", "--format", "urdf"], "no URDF export"),
+    (["linearize", "kugle"], "not written yet"),
+])
+def test_kugle_bad_input_exits_2_with_one_line(argv, needle, capsys, tmp_path):
+    code, _, err = run_cli(capsys, *argv, *(["--out", str(tmp_path / "o")] if argv[0] == "simulate" else []))
+    assert code == 2 and err.count("\n") == 1 and needle in err

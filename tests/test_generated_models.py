@@ -15,7 +15,9 @@ GENERATED = Path(__file__).resolve().parents[1] / "models" / "generated"
 def test_generated_files_are_fresh(name):
     robot = get_robot(name)
     params = robot.load_params()
-    for suffix, text in (("xml", robot.mjcf_xml(params)), ("urdf", robot.urdf_xml(params))):
+    writers = {"mjcf": ("xml", robot.mjcf_xml), "urdf": ("urdf", robot.urdf_xml)}
+    for suffix, write in (writers[f] for f in robot.formats):
+        text = write(params)
         path = GENERATED / f"{name}.{suffix}"
         assert path.exists(), f"{path} missing: run `cubli-mj build --all`"
         assert path.read_text() == text, f"{path} is stale: run `cubli-mj build --all` and commit it"
@@ -24,7 +26,7 @@ def test_generated_files_are_fresh(name):
 @pytest.mark.parametrize("name", list(ROBOTS))
 def test_generated_scene_steps_with_random_controls_without_warnings(name):
     """Menagerie's smoke test: compile, step 1 s with random controls inside ctrlrange, no warnings."""
-    model = mujoco.MjModel.from_xml_path(str(GENERATED / f"{name}.xml"))
+    model = get_robot(name).model_from_file(GENERATED / f"{name}.xml")
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, 0)
     rng = np.random.default_rng(0)

@@ -24,9 +24,10 @@ import pytest
 from cubli_mj import quaternion as quat
 from cubli_mj.robots.kugle import builder, plant
 from cubli_mj.robots.kugle.analytic import KugleAnalytic
+from cubli_mj.robots.kugle.crosscheck import WHEEL_INERTIA_KEYS, qacc_errors, random_states
 from cubli_mj.robots.kugle.plant import KuglePlant
 
-NO_WHEEL_INERTIA = ("wheels.inertia=0", "motor.rotor_inertia=0", "motor.gear_inertia=0")
+NO_WHEEL_INERTIA = [f"{key}=0" for key in WHEEL_INERTIA_KEYS]
 
 
 @pytest.fixture(scope="module")
@@ -51,32 +52,6 @@ def model(xml):
 
 def _warnings(data):
     return [mujoco.mjtWarning(i).name for i, w in enumerate(data.warning) if w.number]
-
-
-def _random_states(A, n, seed, speed=0.0, tilt=0.3):
-    rng = np.random.default_rng(seed)
-    for _ in range(n):
-        yaw = quat.from_axis_angle([0, 0, 1], rng.uniform(-math.pi, math.pi))
-        q = quat.multiply(yaw, quat.from_axis_angle(rng.normal(size=3), rng.uniform(0.0, tilt)))
-        x = A.state(rng.normal(size=2), q, speed * rng.normal(size=2), speed * rng.normal(size=3))
-        ball = quat.from_axis_angle(rng.normal(size=3), rng.uniform(-math.pi, math.pi))
-        yield x, rng.uniform(-1.6, 1.6, 3), ball
-
-
-def _qacc_errors(P, model, states):
-    A = KugleAnalytic(P)
-    data = mujoco.MjData(model)
-    out = []
-    for x, tau, ball in states:
-        qpos, qvel = builder.mujoco_state(P, x, ball)
-        data.qpos[:], data.qvel[:], data.ctrl[:] = qpos, qvel, tau
-        mujoco.mj_forward(model, data)
-        assert data.ncon == 1 and data.efc_force[0] > 0.0, "the ball must stay on the floor"
-        np.testing.assert_allclose(builder.thesis_state(data.qpos, data.qvel), x, atol=1e-12)
-        a_mj = builder.thesis_accelerations(data.qpos, data.qvel, data.qacc)
-        a_th = A.accelerations(x, tau)
-        out.append((np.abs(a_mj - a_th).max(), np.abs(a_th).max()))
-    return out
 
 
 # --- structure --------------------------------------------------------------------------------------------------
@@ -191,7 +166,7 @@ def test_actuator_velocity_is_the_wheel_rate(model, P):
     """data.actuator_velocity = gear . omega_rel = (r_k/r_w) C omega_rel = theta_dot, and ctrl maps to gear * tau."""
     A = KugleAnalytic(P)
     data = mujoco.MjData(model)
-    for x, tau, ball in _random_states(A, 5, seed=1, speed=1.0):
+    for x, tau, ball in random_states(A, 5, seed=1, speed=1.0):
         qpos, qvel = builder.mujoco_state(P, x, ball)
         data.qpos[:], data.qvel[:], data.ctrl[:] = qpos, qvel, tau
         mujoco.mj_forward(model, data)
@@ -235,7 +210,7 @@ def test_ball_rolls_without_slip_or_yaw_spin(model, P, tilt):
 
 def test_state_mapping_round_trips(P):
     A = KugleAnalytic(P)
-    for x, _, ball in _random_states(A, 5, seed=3, speed=1.0):
+    for x, _, ball in random_states(A, 5, seed=3, speed=1.0):
         qpos, qvel = builder.mujoco_state(P, x, ball)
         np.testing.assert_allclose(builder.thesis_state(qpos, qvel), x, atol=1e-13)
         # The thesis's ball rolls (4.5)/(4.6) and does not spin about z.
@@ -263,7 +238,7 @@ def test_acceleration_mapping_matches_finite_differences(model, P):
 
 
 def test_qacc_matches_the_thesis_at_static_states(model, P):
-    errs = _qacc_errors(P, model, _random_states(KugleAnalytic(P), 12, seed=5, speed=0.0))
+    errs = qacc_errors(P, model, random_states(KugleAnalytic(P), 12, seed=5, speed=0.0))
     worst = max(e for e, _ in errs)
     for err, scale in errs:
         assert err < 2e-5 * scale + 2e-4, (err, scale)
@@ -275,9 +250,9 @@ def test_velocity_terms_differ_only_through_the_wheel_inertia():
     params0 = plant.load(None, NO_WHEEL_INERTIA)
     P0 = KuglePlant.from_params(params0)
     assert P0.J_w == 0.0
-    errs = _qacc_errors(P0, builder.compile_model(params0), _random_states(KugleAnalytic(P0), 8, seed=6, speed=0.7))
+    errs = qacc_errors(P0, builder.compile_model(params0), random_states(KugleAnalytic(P0), 8, seed=6, speed=0.7))
     assert max(e for e, _ in errs) < 2e-4
     params = plant.load()
     P = KuglePlant.from_params(params)
-    errs = _qacc_errors(P, builder.compile_model(params), _random_states(KugleAnalytic(P), 8, seed=6, speed=0.7))
+    errs = qacc_errors(P, builder.compile_model(params), random_states(KugleAnalytic(P), 8, seed=6, speed=0.7))
     assert max(e for e, _ in errs) > 1e-3  # the nonholonomic wheel terms (module docstring)

@@ -192,7 +192,8 @@ def test_every_drawable_geom_type(tmp_path):
     qpos = np.tile(model.qpos0, (len(t), 1))
     qpos[:, 0] = t  # the rig slides along x
     tr = Trajectory(t=t, qpos=qpos, qvel=np.zeros((len(t), model.nv)), ctrl=np.zeros((len(t), 0)),
-                    controller_ctrl=np.zeros((len(t), 0)), joint_names=[""], actuator_names=[], diverged=False,
+                    controller_ctrl=np.zeros((len(t), 0)), wheel_speed=np.zeros((len(t), 0)), joint_names=[""],
+                    actuator_names=[], diverged=False,
                     divergence_reason="", wall_time_s=0.0)
     path = tmp_path / "shapes.rrd"
     with pytest.warns(UserWarning, match="terrain"):

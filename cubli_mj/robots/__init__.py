@@ -8,7 +8,8 @@ import importlib
 from cubli_mj.params import ParamError
 
 #: robot name -> module that defines ``ROBOT`` (a :class:`cubli_mj.robot.RobotSpec`)
-ROBOTS = {"cubli": "cubli_mj.robots.cubli.robot", "pendulum6dof": "cubli_mj.robots.pendulum6dof.robot"}
+ROBOTS = {"cubli": "cubli_mj.robots.cubli.robot", "pendulum6dof": "cubli_mj.robots.pendulum6dof.robot",
+          "kugle": "cubli_mj.robots.kugle.robot"}
 
 
 def get_robot(name: str):

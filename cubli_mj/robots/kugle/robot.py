@@ -1,0 +1,150 @@
+"""The Kugle ballbot (Jespersen 2019) as the shared machinery sees it: the ``ideal`` MuJoCo variant under the
+sliding-mode controller. (The ``rollers`` variant, the LQRs, the cross-check and the scenarios of issue 4 are
+still to come.)
+
+Layout (also in the README):
+
+=========  ========================================================================================
+``qpos``   ``[x, y, z, qk_w, qk_x, qk_y, qk_z, qr_w, qr_x, qr_y, qr_z]``: the ball's free joint ``ball`` (centre
+           position, orientation), then the body's ball joint ``body``: its rotation relative to the ball
+``qvel``   ``[vx, vy, vz, wk_x, wk_y, wk_z, w_x, w_y, w_z]``: the ball's linear and (ball-frame) angular velocity,
+           then the body's angular velocity relative to the ball, in the body frame
+``ctrl``   ``[tau_1, tau_2, tau_3]``: output-shaft torques of the three omniwheel motors [N m] (thesis's tau_0..2)
+=========  ========================================================================================
+
+The body's attitude in the world is qk o qr; ``builder.thesis_state`` converts to the thesis's state (5.97).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cubli_mj.params import ParamError, Params
+from cubli_mj.robot import RobotSpec
+from cubli_mj.robots.kugle.plant import KuglePlant
+
+CONTROLLERS = ("smc", "none")
+
+
+class SmcOnMujoco:
+    """The sliding-mode controller (``controllers/kugle/smc.py``, which works on the thesis's state) fed from
+    MuJoCo's state through the boundary conversion ``builder.thesis_state``."""
+
+    name = "smc"
+
+    def __init__(self, smc):
+        self.smc = smc
+        self.gains = smc.gains
+
+    def reset(self) -> None:
+        self.smc.reset()
+
+    def __call__(self, t, qpos, qvel):
+        from cubli_mj.robots.kugle.builder import thesis_state
+
+        return self.smc(t, thesis_state(qpos, qvel)).tolist()
+
+
+def body_quaternion(qpos) -> tuple[float, float, float, float]:
+    """The body's attitude in the world, qk o qr, in plain floats."""
+    a0, a1, a2, a3 = qpos[3], qpos[4], qpos[5], qpos[6]
+    b0, b1, b2, b3 = qpos[7], qpos[8], qpos[9], qpos[10]
+    return (a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3, a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+            a0 * b2 + a2 * b0 + a3 * b1 - a1 * b3, a0 * b3 + a3 * b0 + a1 * b2 - a2 * b1)
+
+
+def body_tilt(qpos) -> float:
+    """Angle [rad] between the body's z axis and the world vertical."""
+    _, x, y, _ = body_quaternion(qpos)
+    return math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y))))
+
+
+class KugleSpec(RobotSpec):
+    name = "kugle"
+    package = "cubli_mj.robots.kugle"
+    controllers = CONTROLLERS
+    default_duration_s = 5.0
+    default_tilt_deg = 10.0  # Ch. 10: (roll, pitch, yaw) = (10, -10, 10) deg
+    formats = ("mjcf",)
+    qpos_labels = ("x", "y", "z", "qk_w", "qk_x", "qk_y", "qk_z", "qr_w", "qr_x", "qr_y", "qr_z")
+    qvel_labels = ("vx", "vy", "vz", "wk_x", "wk_y", "wk_z", "w_x", "w_y", "w_z")
+    ctrl_labels = ("tau_1", "tau_2", "tau_3")
+
+    def urdf_xml(self, params: Params) -> str:
+        raise ParamError("the kugle has no URDF export: its ball-floor contact and omniwheel coupling have no URDF "
+                         "form (use --format mjcf)")
+
+    def model_from_file(self, path):
+        from cubli_mj.robots.kugle import builder
+
+        return builder.model_from_path(path)
+
+    def make_controller(self, name: str, params: Params):
+        from controllers.kugle.smc import ConstantReference, SlidingModeController
+        from controllers.zero import ZeroTorque
+
+        self.check_controller(name)
+        if name == "none":
+            return ZeroTorque(3)
+        return SmcOnMujoco(SlidingModeController.from_params(params, reference=ConstantReference()))
+
+    def initial_state(self, params: Params, tilt_deg: float, rng: np.random.Generator):
+        """At rest with (roll, pitch, yaw) = (DEG, -DEG, DEG) as in Ch. 10; deterministic."""
+        from controllers.kugle.smc import quaternion_from_euler
+        from cubli_mj.robots.kugle import builder
+        from cubli_mj.robots.kugle.analytic import KugleAnalytic
+
+        a = math.radians(tilt_deg)
+        x = KugleAnalytic.state(q=quaternion_from_euler(a, -a, a))
+        return builder.mujoco_state(KuglePlant.from_params(params), x)
+
+    def tilt_rad(self, qpos) -> float:
+        return body_tilt(qpos)
+
+    def make_simulation(self, params: Params, controller):
+        from cubli_mj.robots.kugle import builder
+        from cubli_mj.simulation import MotorLimits, Simulation
+
+        plant = KuglePlant.from_params(params)
+        return Simulation(
+            builder.compile_model(params), controller, MotorLimits(plant.tau_limit, plant.omega_w_max),
+            control_rate_hz=params.controller.rate_hz,
+            record_rate_hz=params.simulation.record_rate_hz,
+            tilt_rad=body_tilt,
+            divergence_tilt_rad=math.radians(params.simulation.divergence_tilt_deg),
+        )
+
+    def crosscheck(self, params: Params) -> list:
+        from cubli_mj.robots.kugle import crosscheck
+
+        return crosscheck.run_all(params)
+
+    def linearize(self, params: Params) -> dict:
+        raise ParamError("the kugle's linearization report is not written yet (issue 4); "
+                         "tests/test_kugle_analytic.py compares the analytic model's with (J.7)/(J.8)")
+
+    def summary_details(self, params: Params, trajectory) -> dict:
+        from controllers.kugle.smc import euler_from_quaternion
+
+        rpy = np.degrees(euler_from_quaternion(body_quaternion(trajectory.qpos[-1])))
+        return {"final_roll_pitch_yaw_deg": [float(v) for v in rpy],
+                "final_ball_position_m": [float(v) for v in trajectory.qpos[-1, :2]],
+                "smc_surface": params.controller.smc_surface, "smc_gains": params.controller.smc_gains}
+
+    def log_series(self, params: Params, trajectory) -> dict:
+        from controllers.kugle.smc import euler_from_quaternion
+
+        rpy = np.degrees([euler_from_quaternion(body_quaternion(q)) for q in trajectory.qpos])
+        tilt = np.degrees([body_tilt(q) for q in trajectory.qpos])
+        return {
+            "tilt [deg]": {"tilt": tilt},
+            "roll, pitch, yaw [deg]": {n: rpy[:, k] for k, n in enumerate(("roll", "pitch", "yaw"))},
+            "ball position [m]": {"x": trajectory.qpos[:, 0], "y": trajectory.qpos[:, 1]},
+            "wheel speeds [rad/s]": {f"omega_{k + 1}": trajectory.wheel_speed[:, k] for k in range(3)},
+            "motor torques [N m]": {f"tau_{k + 1}": trajectory.ctrl[:, k] for k in range(3)},
+        }
+
+
+ROBOT = KugleSpec()
