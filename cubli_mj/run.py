@@ -40,6 +40,19 @@ def settling_time(t: np.ndarray, tilt_deg: np.ndarray, band_deg: float) -> float
     return float(t[outside[-1] + 1])
 
 
+def jsonable(value):
+    """``value`` with numpy arrays and scalars as lists and floats, complex numbers as [re, im]."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, (complex, np.complexfloating)):
+        return [float(value.real), float(value.imag)]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
 def summarize(robot, params, controller, traj: Trajectory, requested_duration: float, tilt_deg0: float,
               seed: int, overrides: Sequence[str]) -> dict:
     """The run's ``summary.json`` (the design card's required keys, then details)."""
@@ -77,7 +90,7 @@ def summarize(robot, params, controller, traj: Trajectory, requested_duration: f
     }
     gains = getattr(controller, "gains", None)
     if gains is not None:
-        summary["gains"] = gains.as_dict()
+        summary["gains"] = jsonable(gains.as_dict())
     summary.update(robot.summary_details(params, traj))
     return summary
 

@@ -230,7 +230,7 @@ def test_bench_runs_from_the_robots_default_start(robot, capsys):
 
 
 @pytest.mark.parametrize("argv, needle", [
-    (["simulate", "kugle", "--controller", "lqr"], "unknown controller 'lqr'"),
+    (["simulate", "kugle", "--controller", "pid"], "unknown controller 'pid'"),
     (["build", "kugle", "--format", "urdf"], "no URDF export"),
     (["linearize", "kugle"], "not written yet"),
 ])

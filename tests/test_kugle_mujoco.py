@@ -43,3 +43,39 @@ def test_the_ball_rolls_away_at_constant_speed_once_balanced(run):
     v = traj.qvel[late, :2]
     assert np.linalg.norm(v, axis=1).min() > 0.1
     assert np.abs(v - v[0]).max() < 1e-2
+
+
+def _run(controller, x0, seconds):
+    from cubli_mj.robots.kugle import builder
+    from cubli_mj.robots.kugle.plant import KuglePlant
+
+    robot = get_robot("kugle")
+    params = robot.load_params()
+    sim = robot.make_simulation(params, robot.make_controller(controller, params))
+    sim.set_state(*builder.mujoco_state(KuglePlant.from_params(params), x0))
+    return sim.run(seconds)
+
+
+def test_balance_lqr_on_the_ideal_model():
+    """App. P's LQR from (5, -5, 5) deg at 200 Hz: roll and pitch within 0.1 deg after about 0.65 s (as on the
+    analytic model, tests/test_kugle_lqr.py), the ball rolling away as for the SMC."""
+    from controllers.kugle.smc import quaternion_from_euler
+    from cubli_mj.robots.kugle.analytic import KugleAnalytic
+
+    a = math.radians(5.0)
+    traj = _run("lqr", KugleAnalytic.state(q=quaternion_from_euler(a, -a, a)), 3.0)
+    rpy = np.degrees([euler_from_quaternion(body_quaternion(q)) for q in traj.qpos])
+    settled = traj.t[np.nonzero(np.abs(rpy[:, :2]).max(axis=1) > 0.1)[0][-1]]
+    assert not traj.diverged and 0.4 < settled < 1.0
+
+
+def test_velocity_lqr_keeps_station_after_a_push():
+    """App. Q's velocity LQR over the non-aggressive SMC, zero velocity command: pushed to (0.3, -0.2) m/s, the
+    ball comes back to where it was. Measured on the analytic model: 0.229 m at most, 3.2 mm off after 4 s."""
+    from cubli_mj.robots.kugle.analytic import KugleAnalytic
+
+    traj = _run("velocity-lqr", KugleAnalytic.state(velocity=(0.3, -0.2)), 8.0)
+    offset = np.linalg.norm(traj.qpos[:, :2], axis=1)
+    assert not traj.diverged
+    assert 0.05 < offset.max() < 0.3
+    assert offset[traj.t >= 6.0].max() < 5e-3

@@ -44,7 +44,7 @@ from cubli_mj.robots import get_robot
 from cubli_mj.robots.kugle import builder
 from cubli_mj.robots.kugle.analytic import KugleAnalytic
 from cubli_mj.robots.kugle.plant import KuglePlant
-from cubli_mj.robots.kugle.robot import SmcOnMujoco, body_quaternion
+from cubli_mj.robots.kugle.robot import OnThesisState, body_quaternion
 
 ROBOT = get_robot("kugle")
 SINE = dict(amplitude=math.radians(3.0), frequency=0.5)  # §10.4
@@ -58,10 +58,10 @@ DRIFT_FIT = (3.0, 6.0)  # s: the window of the acceleration fit (steady from abo
 
 
 class LoggedSmc:
-    """:class:`SmcOnMujoco` that also keeps (t, S) of every control sample (the runner calls it at 200 Hz)."""
+    """:class:`OnThesisState` that also keeps (t, S) of every control sample (the runner calls it at 200 Hz)."""
 
     def __init__(self, smc: SlidingModeController):
-        self.inner = SmcOnMujoco(smc)
+        self.inner = OnThesisState(smc)
         self.name, self.gains = self.inner.name, self.inner.gains
         self.t, self.S = [], []
 
@@ -72,7 +72,7 @@ class LoggedSmc:
     def __call__(self, t, qpos, qvel):
         tau = self.inner(t, qpos, qvel)
         self.t.append(t)
-        self.S.append(self.inner.smc.S.copy())
+        self.S.append(self.inner.controller.S.copy())
         return tau
 
 

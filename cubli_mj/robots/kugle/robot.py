@@ -1,6 +1,6 @@
 """The Kugle ballbot (Jespersen 2019) as the shared machinery sees it: the ``ideal`` MuJoCo variant under the
-sliding-mode controller. (The ``rollers`` variant, the LQRs, the cross-check and the scenarios of issue 4 are
-still to come.)
+sliding-mode controller, the balance LQR or the velocity LQR. (The ``rollers`` variant, the linearization report
+and the remaining scenarios of issue 4 are still to come.)
 
 Layout (also in the README):
 
@@ -25,26 +25,25 @@ from cubli_mj.params import ParamError, Params
 from cubli_mj.robot import RobotSpec
 from cubli_mj.robots.kugle.plant import KuglePlant
 
-CONTROLLERS = ("smc", "none")
+CONTROLLERS = ("smc", "lqr", "velocity-lqr", "none")
 
 
-class SmcOnMujoco:
-    """The sliding-mode controller (``controllers/kugle/smc.py``, which works on the thesis's state) fed from
-    MuJoCo's state through the boundary conversion ``builder.thesis_state``."""
+class OnThesisState:
+    """A Kugle controller of ``controllers/kugle/`` (which work on the thesis's state (5.97)) fed from MuJoCo's
+    state through the boundary conversion ``builder.thesis_state``."""
 
-    name = "smc"
-
-    def __init__(self, smc):
-        self.smc = smc
-        self.gains = smc.gains
+    def __init__(self, controller):
+        self.controller = controller
+        self.name = controller.name
+        self.gains = controller.gains
 
     def reset(self) -> None:
-        self.smc.reset()
+        self.controller.reset()
 
     def __call__(self, t, qpos, qvel):
         from cubli_mj.robots.kugle.builder import thesis_state
 
-        return self.smc(t, thesis_state(qpos, qvel)).tolist()
+        return np.asarray(self.controller(t, thesis_state(qpos, qvel))).tolist()
 
 
 def body_quaternion(qpos) -> tuple[float, float, float, float]:
@@ -82,13 +81,19 @@ class KugleSpec(RobotSpec):
         return builder.model_from_path(path)
 
     def make_controller(self, name: str, params: Params):
+        from controllers.kugle.lqr import BalanceLQR, VelocityLQR
         from controllers.kugle.smc import ConstantReference, SlidingModeController
         from controllers.zero import ZeroTorque
 
         self.check_controller(name)
         if name == "none":
             return ZeroTorque(3)
-        return SmcOnMujoco(SlidingModeController.from_params(params, reference=ConstantReference()))
+        rate = params.controller.rate_hz
+        if name == "lqr":
+            return OnThesisState(BalanceLQR(KuglePlant.from_params(params), rate_hz=rate))
+        if name == "velocity-lqr":  # station keeping: zero velocity command, position latched
+            return OnThesisState(VelocityLQR(KuglePlant.from_params(params), rate_hz=rate))
+        return OnThesisState(SlidingModeController.from_params(params, reference=ConstantReference()))
 
     def initial_state(self, params: Params, tilt_deg: float, rng: np.random.Generator):
         """At rest with (roll, pitch, yaw) = (DEG, -DEG, DEG) as in Ch. 10; deterministic."""
