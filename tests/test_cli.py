@@ -232,8 +232,14 @@ def test_bench_runs_from_the_robots_default_start(robot, capsys):
 @pytest.mark.parametrize("argv, needle", [
     (["simulate", "kugle", "--controller", "pid"], "unknown controller 'pid'"),
     (["build", "kugle", "--format", "urdf"], "no URDF export"),
-    (["linearize", "kugle"], "not written yet"),
 ])
 def test_kugle_bad_input_exits_2_with_one_line(argv, needle, capsys, tmp_path):
     code, _, err = run_cli(capsys, *argv, *(["--out", str(tmp_path / "o")] if argv[0] == "simulate" else []))
     assert code == 2 and err.count("\n") == 1 and needle in err
+
+
+def test_kugle_crosscheck_and_linearize(capsys):
+    code, out, _ = run_cli(capsys, "crosscheck", "kugle", "--json")
+    assert code == 0 and json.loads(out)["passed"] is True
+    code, out, _ = run_cli(capsys, "linearize", "kugle")
+    assert code == 0 and "J.7" in out

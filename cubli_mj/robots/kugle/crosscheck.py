@@ -1,6 +1,7 @@
 """The Kugle's cross-checks so far (issue 4, in progress): the ``ideal`` MuJoCo model against the analytic model
-of Ch. 5 (``analytic.py``, derived with sympy) and against the thesis's assumptions (§3.2). The linearization
-against (J.7)/(J.8), the planar model and (S.10) are still to come.
+of Ch. 5 (``analytic.py``, derived with sympy) and against the thesis's assumptions (§3.2), and the linearization
+at upright against (J.7)/(J.8)/(J.14) (:func:`linearization_report`). The coupled linearization (J.12)/(J.13), the
+planar model and (S.10) are still to come.
 
 The ball-floor contact is the only departure from the thesis in the ``ideal`` model (design.md): torsional
 friction stops yaw spin and the noslip solver suppresses slip. At static states the two models agree to the
@@ -19,10 +20,10 @@ import mujoco
 import numpy as np
 
 from cubli_mj import quaternion as quat
-from cubli_mj.checks import CheckResult
+from cubli_mj.checks import CheckResult, match_poles
 from cubli_mj.params import Params
 from cubli_mj.robots.kugle import builder
-from cubli_mj.robots.kugle.analytic import KugleAnalytic
+from cubli_mj.robots.kugle.analytic import STATE_NAMES, KugleAnalytic
 from cubli_mj.robots.kugle.plant import KuglePlant
 
 #: the parameters whose zeroing removes the wheels' inertia (J_ow, the rotor and the gear)
@@ -76,6 +77,230 @@ def rolling_under_random_torques(plant: KuglePlant, model, tilt: float, seconds:
     return slip, yaw
 
 
+# --- the linearization at upright, App. J -----------------------------------------------------------------------
+#
+# Coordinates: the thesis's state (5.97)/(J.1) x = [x, y, q0, q1, q2, q3, xd, yd, qd0, qd1, qd2, qd3] of the
+# reduced (projected) model (5.91)-(5.99), input tau = [tau_0, tau_1, tau_2]; A = d(x_dot)/dx, B = d(x_dot)/dtau
+# at upright, at rest, zero torque, aligned COM, no friction (J.1)/(J.9). The rows of A are [chid; chidd], so the
+# first six are [0 I] exactly and only the acceleration rows 6..11 carry physics.
+#
+# MuJoCo's states are unit quaternions with q.qd = 0, so at upright it cannot move q0 or qd0 to first order (they
+# are normal to the constraint manifold |q| = 1, q.qd = 0). Those two columns of its A are NaN; the analytic
+# model's are exactly 0 there (its central differences leave the sphere as the thesis's (J.4)/(J.5) do), so they
+# only add a double zero eigenvalue, and MuJoCo's eigenvalues are taken with them set to 0.
+
+#: Perturbation of the finite differences of MuJoCo's qacc [quaternion component = rad/2, m, m/s, 1/s]. The
+#: static residual of the soft normal contact (~6e-5 in qacc, relative ~4e-5) is smooth in the state: it shows
+#: up in A as a relative -4e-5 of the gravity entries independent of the step (1e-5..1e-3 give the same A to
+#: 3e-6), i.e. it is a property of the contact, not FD noise. Truncation: O(eps^2) relative, 4e-6 at 1e-3,
+#: ~4e-7 at this step; rounding and the solver's tolerance (qacc at upright is 0 to 1e-15) divided by eps: < 1e-9.
+FD_EPS = 3e-4
+#: Torque step for B [N m]: qacc is affine in ctrl (the contact stays inside its cone), any step works.
+FD_TORQUE = 0.1
+
+#: (J.7), the nonzero acceleration-row entries (row, column) into x (5.97), to the printed two decimals
+#: (digest §3.8; the conversion's column shift repaired). They use the Kugle-MATLAB labelling J_bx = 4.161,
+#: J_by = 4.173, i.e. Table 2.1's x and y inertias swapped (digest §3.9/§10 item 1).
+THESIS_J7 = {(6, 4): -9.60, (7, 3): 9.62, (9, 3): 14.05, (10, 4): 14.02}
+#: (J.8), the acceleration rows of B (rows xdd, ydd, qdd0..qdd3; columns tau_0..tau_2), printed two decimals.
+THESIS_J8 = np.array([[0.0, -1.04, 1.04], [1.20, -0.60, -0.60], [0.0, 0.0, 0.0], [0.70, -0.35, -0.35],
+                      [0.0, 0.61, -0.61], [-6.90, -6.90, -6.90]])
+#: (J.14) as printed: 11 values for 12 states (seven zeros; the text counts eight integrators), "-3.748" is a
+#: truncation of -3.7484 (digest §10 item 18). Sorted by real part, descending; None marks the missing zero.
+THESIS_J14 = [3.7484, 3.7442] + [0.0] * 7 + [None, -3.7442, -3.748]
+#: The acceleration rows 6..11 of A and B.
+ACCELERATION_ROWS = ("xdd", "ydd", "qdd0", "qdd1", "qdd2", "qdd3")
+#: Half a unit of (J.7)'s last printed digit.
+J7_PRINT_TOLERANCE = 0.005
+
+
+def swapped_labelling(params: Params) -> Params:
+    """``params`` with J_bx and J_by exchanged: the labelling the thesis's (J.7)/(J.12) numbers use."""
+    return params.with_overrides({"body.inertia_x": params.body.inertia_y,
+                                  "body.inertia_y": params.body.inertia_x})
+
+
+def thesis_A() -> np.ndarray:
+    """(J.7) as a 12 x 12 matrix: [0 I] kinematic rows and the printed acceleration entries."""
+    A = np.zeros((12, 12))
+    A[:6, 6:] = np.eye(6)
+    for (i, j), value in THESIS_J7.items():
+        A[i, j] = value
+    return A
+
+
+def thesis_B() -> np.ndarray:
+    B = np.zeros((12, 3))
+    B[6:] = THESIS_J8
+    return B
+
+
+def _upright(plant: KuglePlant, dx=None) -> np.ndarray:
+    """The upright rest state plus ``dx`` in the tangent coordinates (x, y, q1..q3, xd, yd, qd1..qd3), kept on
+    the unit sphere (q0 = sqrt(1 - |q_vec|^2), qd0 = -q_vec . qd_vec / q0 so that q.qd = 0)."""
+    x = np.zeros(12)
+    x[2] = 1.0
+    if dx is not None:
+        x += dx
+        x[2] = math.sqrt(1.0 - float(x[3:6] @ x[3:6]))
+        x[8] = -float(x[3:6] @ x[9:12]) / x[2]
+    return x
+
+
+def mujoco_accelerations(plant: KuglePlant, model, data, x, tau) -> np.ndarray:
+    """chidd of MuJoCo's qacc (through :func:`builder.thesis_accelerations`) at the thesis state ``x``."""
+    data.qpos[:], data.qvel[:] = builder.mujoco_state(plant, x)
+    data.ctrl[:] = tau
+    data.qacc_warmstart[:] = 0.0  # every evaluation from the same solver start: no history in the differences
+    mujoco.mj_forward(model, data)
+    if data.ncon != 1 or not data.efc_force[0] > 0.0:
+        raise RuntimeError("the ball must stay on the floor at the linearization states")
+    return builder.thesis_accelerations(data.qpos, data.qvel, data.qacc)
+
+
+def mujoco_linearization(params: Params, eps: float = FD_EPS) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of the ``ideal`` MuJoCo model at upright by central differences (coordinates above): 12 x 12 with
+    NaN in the q0 and qd0 columns (not reachable by MuJoCo states), and 12 x 3."""
+    plant = KuglePlant.from_params(params)
+    model = builder.compile_model(params)
+    data = mujoco.MjData(model)
+    zero = np.zeros(3)
+    A = np.zeros((12, 12))
+    A[:6, 6:] = np.eye(6)  # x_dot = [chid; chidd]: the kinematic rows are exact
+    A[6:, 2] = A[6:, 8] = np.nan
+    for j in (0, 1, 3, 4, 5, 6, 7, 9, 10, 11):
+        d = np.zeros(12)
+        d[j] = eps
+        A[6:, j] = (mujoco_accelerations(plant, model, data, _upright(plant, d), zero)
+                    - mujoco_accelerations(plant, model, data, _upright(plant, -d), zero)) / (2.0 * eps)
+    B = np.zeros((12, 3))
+    x0 = _upright(plant)
+    for j in range(3):
+        d = np.zeros(3)
+        d[j] = FD_TORQUE
+        B[6:, j] = (mujoco_accelerations(plant, model, data, x0, d)
+                    - mujoco_accelerations(plant, model, data, x0, -d)) / (2.0 * FD_TORQUE)
+    return A, B
+
+
+def tangent_columns() -> list[int]:
+    return [j for j in range(12) if j not in (2, 8)]
+
+
+def sorted_eigenvalues(A) -> np.ndarray:
+    """Eigenvalues sorted by real part, descending (NaN columns of MuJoCo's A taken as 0, see above)."""
+    ev = np.linalg.eigvals(np.nan_to_num(np.asarray(A, dtype=float), nan=0.0))
+    return ev[np.lexsort((-ev.imag, -ev.real))]
+
+
+def linearizations(params: Params) -> dict:
+    """All the (A, B) of the report: MuJoCo (params as given), the analytic model (params as given and with the
+    swapped labelling) and the thesis's printed (J.7)/(J.8)."""
+    A_mj, B_mj = mujoco_linearization(params)
+    A_an, B_an = KugleAnalytic(KuglePlant.from_params(params)).linearize()
+    A_sw, B_sw = KugleAnalytic(KuglePlant.from_params(swapped_labelling(params))).linearize()
+    return {"mujoco": (A_mj, B_mj), "analytic": (A_an, B_an), "analytic_swapped": (A_sw, B_sw),
+            "thesis_J7_J8": (thesis_A(), thesis_B())}
+
+
+def _nan_to_none(M) -> list:
+    return [[None if not math.isfinite(v) else float(v) for v in row] for row in np.asarray(M, dtype=float)]
+
+
+def _fmt(z) -> str:
+    if z is None:
+        return "(missing)"
+    z = complex(z)
+    re = 0.0 if abs(z.real) < 5e-6 else z.real  # the double zeros of Jordan blocks split by ~1e-8: print 0
+    return f"{re:+.5f}" + (f"{z.imag:+.5f}j" if abs(z.imag) > 5e-6 else "")
+
+
+def linearization_report(params: Params) -> dict:
+    """A, B and the eigenvalues at upright (J.1) of MuJoCo's ``ideal`` model (finite differences of qacc), the
+    analytic model of Ch. 5 (with the parameters as given and with J_bx/J_by swapped) and the thesis's printed
+    (J.7)/(J.8)/(J.14), in the state (5.97) (coordinates above)."""
+    lin = linearizations(params)
+    A_mj, B_mj = lin["mujoco"]
+    A_an, B_an = lin["analytic"]
+    A_sw, B_sw = lin["analytic_swapped"]
+    A_th, B_th = lin["thesis_J7_J8"]
+    cols = tangent_columns()
+    scale = float(np.abs(A_an[6:]).max())
+    diff_A = float(np.abs(A_mj[6:, cols] - A_an[6:, cols]).max())
+    diff_B = float(np.abs(B_mj - B_an).max())
+    eigs = {"mujoco": sorted_eigenvalues(A_mj), "analytic": sorted_eigenvalues(A_an),
+            "analytic_swapped": sorted_eigenvalues(A_sw)}
+    J = KuglePlant.from_params(params).J_b
+    labelling = ("Table 2.1 (J_bx = 4.173, J_by = 4.161)" if J[0, 0] > J[1, 1] else
+                 "swapped (J_bx < J_by, the Kugle-MATLAB labelling of (J.7))")
+    js = {
+        "state": list(STATE_NAMES), "input": ["tau_0", "tau_1", "tau_2"],
+        "point": "upright (J.1): q = [1, 0, 0, 0], zero velocity and torque, aligned COM (J.9), no friction",
+        "coordinates": "the thesis's state (5.97) of the reduced model (5.91)-(5.99); A rows [chid; chidd]",
+        "labelling": {"params": labelling, "analytic_swapped": "J_bx and J_by exchanged (params.with_overrides)",
+                      "thesis_J7_J8": "J_bx = 4.161, J_by = 4.173 (the swapped one)"},
+        "mujoco_fd": {"eps": FD_EPS, "torque_step": FD_TORQUE,
+                      "not_reachable_columns": ["q0", "qd0"],
+                      "expected_error": "relative ~4e-5 from the soft normal contact (systematic, step-independent), "
+                                        "plus truncation ~4e-7 and rounding < 1e-9"},
+        "A": {"mujoco": _nan_to_none(A_mj), "analytic": A_an.tolist(), "analytic_swapped": A_sw.tolist(),
+              "thesis_J7": A_th.tolist()},
+        "B": {"mujoco": B_mj.tolist(), "analytic": B_an.tolist(), "analytic_swapped": B_sw.tolist(),
+              "thesis_J8": B_th.tolist()},
+        "eigenvalues": {**{k: [_fmt(z) for z in v] for k, v in eigs.items()},
+                        "thesis_J14": [_fmt(z) for z in THESIS_J14]},
+        "differences": {
+            "max_abs_A_mujoco_minus_analytic": diff_A, "relative_A_mujoco_minus_analytic": diff_A / scale,
+            "max_abs_B_mujoco_minus_analytic": diff_B,
+            "max_abs_A_swapped_minus_J7": float(np.abs(A_sw - A_th).max()),
+            "max_abs_B_swapped_minus_J8": float(np.abs(B_sw - B_th).max()),
+        },
+    }
+    rows = ACCELERATION_ROWS
+
+    def block(title, M, columns):
+        out = [title, "        " + "".join(f"{c:>10}" for c in columns)]
+        for name, row in zip(rows, M):
+            out.append(f"  {name:<6}" + "".join("       nan" if not math.isfinite(v) else f"{v:>10.4f}"
+                                              for v in row))
+        return out
+
+    nz = [0, 1, 3, 4, 5]  # the columns that carry anything: x, y, q1, q2, q3 (velocity columns are 0 at rest)
+    names = [STATE_NAMES[j] for j in nz]
+    text = [
+        "Kugle linearized at upright (J.1): q = [1, 0, 0, 0], at rest, zero torque, aligned COM (J.9), no friction.",
+        "State (5.97) x = [x, y, q0..q3, xd, yd, qd0..qd3] of the reduced model (5.91)-(5.99), input tau_0..tau_2;",
+        "A's rows are [chid; chidd]: the first six are [0 I], the acceleration rows follow. The velocity columns are",
+        "0 at rest in all models; MuJoCo cannot move q0, qd0 off the unit sphere (NaN there, 0 in the analytic A).",
+        f"Parameters' labelling: {labelling}. (J.7)/(J.8)/(J.14) use J_bx = 4.161, J_by = 4.173 (swapped).",
+        f"MuJoCo: central differences of qacc (builder.thesis_accelerations) with eps = {FD_EPS:g}, "
+        f"torque step {FD_TORQUE:g} N m;",
+        "expected error relative ~4e-5 (the soft normal contact, step-independent) + truncation ~4e-7.",
+        "",
+    ]
+    text += block("A acceleration rows, MuJoCo (FD):", A_mj[6:, nz], names)
+    text += block("A acceleration rows, analytic (Ch. 5), same parameters:", A_an[6:, nz], names)
+    text += [f"  max |A_mujoco - A_analytic| = {diff_A:.3e} (relative {diff_A / scale:.2e});  "
+             f"max |B_mujoco - B_analytic| = {diff_B:.3e}", ""]
+    text += block("A acceleration rows, analytic with J_bx/J_by swapped:", A_sw[6:, nz], names)
+    text += block("A acceleration rows, thesis (J.7) as printed:", A_th[6:, nz], names)
+    text += [f"  max |A_swapped - (J.7)| = {js['differences']['max_abs_A_swapped_minus_J7']:.4f} "
+             f"(printed to 2 decimals: tolerance {J7_PRINT_TOLERANCE})", ""]
+    text += block("B acceleration rows, MuJoCo (FD):", B_mj[6:], js["input"])
+    text += block("B acceleration rows, analytic, same parameters:", B_an[6:], js["input"])
+    text += block("B acceleration rows, thesis (J.8) as printed:", B_th[6:], js["input"])
+    text += [f"  max |B_swapped - (J.8)| = {js['differences']['max_abs_B_swapped_minus_J8']:.4f}: the qdd3 row "
+             "-6.8948 (exact J_w = 3.1946e-3) vs -6.90 (Table 2.1's rounded J_w = 3.19e-3 gives -6.8973)", "",
+             "Eigenvalues (the x/y labelling only exchanges which pole belongs to which axis):",
+             f"{'MuJoCo':>14} {'analytic':>14} {'analytic swap':>14} {'thesis (J.14)':>14}"]
+    for k in range(12):
+        text.append(f"{_fmt(eigs['mujoco'][k]):>14} {_fmt(eigs['analytic'][k]):>14} "
+                    f"{_fmt(eigs['analytic_swapped'][k]):>14} {_fmt(THESIS_J14[k]):>14}")
+    text.append("(J.14) prints 11 values with 7 zeros; the text counts 8 integrators. Its 3.7442 is 4.3e-4 above "
+                "the analytic 3.74377 (tests/test_kugle_analytic.py).")
+    return {"json": js, "text": "\n".join(text)}
+
+
 def run_all(params: Params) -> list[CheckResult]:
     plant = KuglePlant.from_params(params)
     model = builder.compile_model(params)
@@ -95,6 +320,14 @@ def run_all(params: Params) -> list[CheckResult]:
     moving0 = qacc_errors(plant0, builder.compile_model(params0), random_states(KugleAnalytic(plant0), 8, seed=6,
                                                                                  speed=0.7))
     moving = qacc_errors(plant, model, random_states(analytic, 8, seed=6, speed=0.7))
+    lin = linearizations(params)
+    (A_mj, B_mj), (A_an, B_an) = lin["mujoco"], lin["analytic"]
+    A_sw, B_sw = lin["analytic_swapped"]
+    cols = tangent_columns()
+    scale = float(np.abs(A_an[6:]).max())
+    eig_mj, eig_an, eig_sw = (sorted_eigenvalues(M) for M in (A_mj, A_an, A_sw))
+    eig_gap, _ = match_poles(eig_mj, eig_an, floor=1.0)
+    J7_gap = np.abs(A_sw - thesis_A())
     return [
         CheckResult("omniwheel inertia = armature J_w (r_k/r_w)^2 diag(C^T C) on the body joint",
                     float(np.abs(armature - expected).max() / expected.max()), 1e-12, "relative",
@@ -118,4 +351,30 @@ def run_all(params: Params) -> list[CheckResult]:
                     "comes from how the omniwheel constraint enters (module docstring)",
                     {"with_wheel_inertia_max_difference": max(e for e, _ in moving),
                      "with_wheel_inertia_largest_acceleration": max(s for _, s in moving)}),
+        CheckResult("linearization at upright: A of MuJoCo (FD of qacc) = analytic A, relative to max |A|",
+                    float(np.abs(A_mj[6:, cols] - A_an[6:, cols]).max()) / scale, 2e-4, "relative",
+                    f"central differences with eps = {FD_EPS:g} (truncation ~4e-7, rounding < 1e-9); what is "
+                    "left is the soft normal contact's static residual, a uniform -4e-5 of the gravity entries "
+                    "(the same at eps 1e-5..1e-3). q0, qd0 columns: normal to |q| = 1, not reachable by MuJoCo",
+                    {"max_abs": float(np.abs(A_mj[6:, cols] - A_an[6:, cols]).max()), "max_abs_A": scale,
+                     "B_max_abs": float(np.abs(B_mj - B_an).max()),
+                     "gravity_entries_mujoco": [float(A_mj[i, j]) for (i, j) in ((6, 4), (7, 3), (9, 3), (10, 4))],
+                     "gravity_entries_analytic": [float(A_an[i, j]) for (i, j) in ((6, 4), (7, 3), (9, 3), (10, 4))]}),
+        CheckResult("linearization at upright: eigenvalues MuJoCo = analytic (relative, floor 1 rad/s)",
+                    eig_gap, 1e-4, "relative",
+                    "the poles are sqrt of the gravity entries, so half A's relative 4e-5; the 8 zeros come from "
+                    "Jordan blocks; MuJoCo's zero entries are < 6e-6, which moves them by < 4e-6",
+                    {"unstable_mujoco": [float(z.real) for z in eig_mj[:2]],
+                     "unstable_analytic": [float(z.real) for z in eig_an[:2]],
+                     "thesis_J14": THESIS_J14}),
+        CheckResult("linearization at upright: analytic A with J_bx/J_by swapped = (J.7) as printed",
+                    float(J7_gap.max()), J7_PRINT_TOLERANCE, "1/s^2, m/s^2",
+                    "(J.7) is printed to two decimals (half a unit: 0.005) and uses the Kugle-MATLAB labelling "
+                    "J_bx = 4.161, J_by = 4.173; with Table 2.1's it misses by 0.034. (J.8) holds to its print "
+                    "except qdd3 (-6.8948 vs -6.90, Table 2.1's rounded J_w); (J.14)'s 3.7442 is 4.3e-4 off",
+                    {"entries": {f"{ACCELERATION_ROWS[i - 6]}/{STATE_NAMES[j]}": float(A_sw[i, j])
+                                 for (i, j) in THESIS_J7},
+                     "J8_max_abs": float(np.abs(B_sw - thesis_B()).max()),
+                     "J14_unstable_analytic": [float(z.real) for z in eig_sw[:2]],
+                     "table_2_1_labelling_max_abs": float(np.abs(A_an - thesis_A()).max())}),
     ]

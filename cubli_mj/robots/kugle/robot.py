@@ -1,6 +1,6 @@
 """The Kugle ballbot (Jespersen 2019) as the shared machinery sees it: the ``ideal`` MuJoCo variant under the
-sliding-mode controller, the balance LQR or the velocity LQR. (The ``rollers`` variant, the linearization report
-and the remaining scenarios of issue 4 are still to come.)
+sliding-mode controller, the balance LQR or the velocity LQR. (The ``rollers`` variant and the remaining
+cross-checks and scenarios of issue 4 are still to come.)
 
 Layout (also in the README):
 
@@ -127,8 +127,9 @@ class KugleSpec(RobotSpec):
         return crosscheck.run_all(params)
 
     def linearize(self, params: Params) -> dict:
-        raise ParamError("the kugle's linearization report is not written yet (issue 4); "
-                         "tests/test_kugle_analytic.py compares the analytic model's with (J.7)/(J.8)")
+        from cubli_mj.robots.kugle import crosscheck
+
+        return crosscheck.linearization_report(params)
 
     def summary_details(self, params: Params, trajectory) -> dict:
         from controllers.kugle.smc import euler_from_quaternion
