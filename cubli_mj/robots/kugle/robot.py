@@ -30,10 +30,14 @@ CONTROLLERS = ("smc", "lqr", "velocity-lqr", "none")
 
 class OnThesisState:
     """A Kugle controller of ``controllers/kugle/`` (which work on the thesis's state (5.97)) fed from MuJoCo's
-    state through the boundary conversion ``builder.thesis_state``."""
+    state through a boundary conversion: ``builder.thesis_state`` for the ideal variant (the default),
+    ``rollers.thesis_state`` for the rollers variant."""
 
-    def __init__(self, controller):
+    def __init__(self, controller, to_thesis_state=None):
+        if to_thesis_state is None:
+            from cubli_mj.robots.kugle.builder import thesis_state as to_thesis_state
         self.controller = controller
+        self.to_thesis_state = to_thesis_state
         self.name = controller.name
         self.gains = controller.gains
 
@@ -41,9 +45,7 @@ class OnThesisState:
         self.controller.reset()
 
     def __call__(self, t, qpos, qvel):
-        from cubli_mj.robots.kugle.builder import thesis_state
-
-        return np.asarray(self.controller(t, thesis_state(qpos, qvel))).tolist()
+        return np.asarray(self.controller(t, self.to_thesis_state(qpos, qvel))).tolist()
 
 
 def body_quaternion(qpos) -> tuple[float, float, float, float]:

@@ -1,0 +1,346 @@
+"""MJCF model (dm_control.mjcf) of the Kugle ballbot, variant ``rollers``: real omniwheels in frictional contact.
+
+Stock MuJoCo, no patches. Unlike the ``ideal`` variant (builder.py), nothing here enforces the thesis's
+kinematics: the wheel rates follow the body-ball rotation only through friction at the rollers.
+
+Structure
+---------
+* ``ball``: free joint ``ball``, sphere r_k, M_k, J_k (Kugle Table 2.1), the same ball-floor contact as the ideal
+  variant (condim 4, elliptic cones, builder.CONTACT_* constants, noslip solver).
+* ``body``: a second FREE joint ``body`` (not attached to the ball). Its frame is the thesis's {B} (origin at the
+  ball centre when the wheels just touch). It rests on the ball through the three wheels' rollers.
+* ``wheel_1..3``: bodies on hinges ``wheel_1..3`` of the body, axis +a_i (rows of C = plant.shaft_axes), centre
+  (r_k + r_w) n_i (4.14): a rim of radius r_w then touches the ball at p_c,i = r_k n_i (4.12) since n_i is
+  perpendicular to a_i. Wheel frame: x = -n_i (towards the ball), z = a_i.
+* ``wheel_k_roller_j`` (j = 0..N-1): N passive rollers per wheel on hinges tangent to the rim (axis perpendicular
+  to the shaft), at angle 2 pi j / N about the shaft. Each is an ellipsoid with semi-axes (rho, h, rho) (radial,
+  tangent, axial), centre at R_c = r_w - rho from the shaft, and h = sqrt(rho r_w): then the ellipse's curvature
+  radius at its outer point is h^2 / rho = r_w, so every roller osculates the r_w circle (the support distance
+  from the shaft is r_w to second order in the angle from the roller's centre).
+* Contacts: only roller-ball (explicit ``<pair>``, condim 3, friction ROLLER_FRICTION) and ball-floor.
+* ``motor_1..3``: motors on the wheel hinges, gear 1, ctrlrange +-1.6 N m (App. O.2): positive ctrl drives wheel i
+  about +a_i relative to the body, the reaction acts on the body; actuator_velocity is theta_dot_i.
+
+Choice of N and roller size (why a roller always touches)
+---------------------------------------------------------
+With N = 12 and rho = 12.5 mm, h = 25 mm, each roller reaches r_w within +-33.7 deg of its centre, more than the
+half-spacing of 15 deg, so at every wheel angle one or two rollers are at the rim; the envelope of the N
+ellipsoids ripples by 79 um below r_w (worst, midway between two rollers; :func:`envelope_ripple`). Under the
+body's weight the rollers sink ~16 um; midway between rollers the body drops by the ripple, so the contact never
+opens statically (tests/test_kugle_rollers.py settles at 13 wheel angles over one spacing: >= 1 contact and
+> 50 N on every wheel). The ripple is the source of a small cogging (the wheels turn <= 0.011 rad towards the
+valleys) and of the ~0.01-0.04 deg roll/pitch chatter under the SMC. N = 16 would cut the ripple to 26 um.
+
+Contact parameters
+------------------
+Roller-ball: explicit pairs, condim 3 (the roller hinge already frees the axial direction; no torsion needed),
+friction 1.0 (rubber on rubber; the torque limit needs 1.6 / r_w = 32 N against ~75 N normal load per wheel, so
+0.43 at rest), solref (4 ms, 1), solimp (0.99, 0.999, 1 mm). The noslip solver of the ideal variant's floor
+contact is kept (it acts on every contact, the roller contacts included). Measured: at the saturated start of the
+SMC the torques' net tangential force unloads one wheel at a time for ~0.2 s (the normal force of a wheel reaches
+0: the unilateral tripod cannot supply the joint force the ideal ball joint does), and that wheel slips (rim slip
+up to 0.9 m/s with friction 1.0, 0.14 m/s with 2.0); afterwards slip is below 5 mm/s.
+
+Timestep 1 ms (implicitfast); 0.5 ms and 2.5 ms give the same balance (late tilt 0.024 deg), RK4 works at twice
+the cost. 30 s of SMC run in ~3.5 s wall (~9x realtime; nv = 51).
+
+Mass and inertia
+----------------
+Each wheel has M_w (Table 2.1): N rollers of ROLLER_MASS and the hub the rest. The hub's and rollers' inertia about
+the shaft is physical; the rest of J_w (D.9) (J_ow's excess and the reflected rotor n^2 (J_m + J_g)) is armature on
+the wheel hinge, so the total about the shaft is J_w. The wheels' mass is inside M_b (Table 2.1), so the body's own
+inertial is the thesis's (M_b, p_COM, J_b) minus the three wheels (parallel-axis theorem): body + wheels at rest
+have exactly the ideal variant's mass, centre of mass and inertia. Roller hinges carry a small armature
+ROLLER_ARMATURE = 2e-6 kg m^2 (their own spin inertia is 3e-7 kg m^2; ASSUMED, runs without it not tried).
+
+Layout
+------
+``qpos``: [ball x, y, z, q_K (4) | body pos (3), q_B (world <- body, 4) | wheel_1, its N rollers | wheel_2, ... ]
+``qvel``: [ball v (3), ball omega (ball frame, 3) | body v (3), body omega (body frame, 3) | wheel_1, rollers, ...]
+(nq = 14 + 3 (N + 1), nv = 12 + 3 (N + 1)); :func:`wheel_qpos_index` / :func:`wheel_qvel_index` give the hinges.
+``ctrl`` (3,): tau_0..2 as in the ideal variant.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cubli_mj import quaternion as quat
+from cubli_mj.mjcf_util import mjcf
+from cubli_mj.params import Params
+from cubli_mj.robots.kugle import builder
+from cubli_mj.robots.kugle.plant import KuglePlant
+
+VARIANT = "rollers"
+
+N_ROLLERS = 12                 # per wheel, ASSUMED (see the module docstring)
+ROLLER_RADIUS = 0.0125         # rho [m], ASSUMED
+ROLLER_MASS = 0.005            # [kg] each, ASSUMED (part of M_w)
+ROLLER_ARMATURE = 2e-6         # [kg m^2] on each roller hinge, ASSUMED
+ROLLER_DAMPING = 0.0
+HUB_RADIUS = 0.035             # [m] for the hub's own inertia (a disc), ASSUMED
+ROLLER_CONDIM = 3
+ROLLER_FRICTION = 1.0          # rubber roller on the rubber-coated ball, ASSUMED
+ROLLER_SOLREF = (0.004, 1.0)
+ROLLER_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
+TIMESTEP = 0.001               # [s]: divides the 5 ms control period
+INTEGRATOR = "implicitfast"
+NOSLIP_ITERATIONS = builder.NOSLIP_ITERATIONS
+NOSLIP_TOLERANCE = 1e-8
+
+ROLLER_RGBA = (0.2, 0.2, 0.7, 1.0)
+
+
+def roller_half_length(rho: float = ROLLER_RADIUS, r_w: float = 0.05) -> float:
+    """h = sqrt(rho r_w): the ellipsoid's curvature radius at its outer point equals r_w."""
+    return math.sqrt(rho * r_w)
+
+
+def envelope_ripple(r_w: float, n: int = N_ROLLERS, rho: float = ROLLER_RADIUS, samples: int = 2001) -> float:
+    """Largest depth [m] of the N rollers' envelope below the r_w circle (the support distance from the shaft)."""
+    rc, h = r_w - rho, roller_half_length(rho, r_w)
+    d = np.linspace(0.0, 2.0 * math.pi / n, samples)
+    s = np.max([rc * np.cos(d - p) + np.sqrt(rho**2 * np.cos(d - p)**2 + h**2 * np.sin(d - p)**2)
+                for p in (0.0, 2.0 * math.pi / n)], axis=0)
+    return float(r_w - s.min())
+
+
+def _pa(p) -> np.ndarray:
+    p = np.asarray(p, float)
+    return p @ p * np.eye(3) - np.outer(p, p)
+
+
+def _frame(x, y) -> np.ndarray:
+    """Rotation matrix (columns x, y, z) from two orthogonal unit vectors."""
+    x = np.asarray(x, float) / np.linalg.norm(x)
+    y = np.asarray(y, float) / np.linalg.norm(y)
+    return np.column_stack([x, y, np.cross(x, y)])
+
+
+def wheel_parts(plant: KuglePlant, n: int = N_ROLLERS, rho: float = ROLLER_RADIUS, m_r: float = ROLLER_MASS):
+    """Hub and roller inertials in the wheel frame, and the hinge armature making the shaft total J_w."""
+    r_w = plant.r_w
+    rc, h = r_w - rho, roller_half_length(rho, r_w)
+    m_hub = plant.M_w - n * m_r
+    if m_hub <= 0:
+        raise ValueError("the rollers weigh more than the wheel's M_w")
+    hub_I = np.array([0.25, 0.25, 0.5]) * m_hub * HUB_RADIUS**2
+    # solid ellipsoid, semi-axes (rho, h, rho) along roller x (radial), y (tangent, its axis), z (shaft)
+    roller_I = m_r / 5.0 * np.array([h * h + rho * rho, 2 * rho * rho, h * h + rho * rho])
+    about_shaft = hub_I[2] + n * (roller_I[2] + m_r * rc * rc)
+    armature = plant.J_w - about_shaft
+    if armature < 0:
+        raise ValueError("hub and rollers alone exceed J_w")
+    # whole wheel about its centre, wheel frame
+    I_wheel = np.diag(hub_I)
+    for j in range(n):
+        phi = 2 * math.pi * j / n
+        R = _frame([math.cos(phi), math.sin(phi), 0], [-math.sin(phi), math.cos(phi), 0])
+        p = rc * R[:, 0]
+        I_wheel = I_wheel + R @ np.diag(roller_I) @ R.T + m_r * _pa(p)
+    return dict(rc=rc, h=h, m_hub=m_hub, hub_I=hub_I, roller_I=roller_I, armature=armature, I_wheel=I_wheel)
+
+
+def _wheel_frames(plant: KuglePlant):
+    """Per wheel: rotation body <- wheel (x = -n_i, z = a_i)."""
+    out = []
+    for i in range(3):
+        n, a = plant.n_c[i], plant.C[i]
+        out.append(_frame(-n, np.cross(a, -n)))
+    return out
+
+
+def core_inertial(plant: KuglePlant, parts) -> tuple[float, np.ndarray, np.ndarray]:
+    """(mass, com, inertia about com) of the body without its wheels, so that body + wheels = (M_b, p_COM, J_b)."""
+    J_tot_O = plant.J_b + plant.M_b * _pa(plant.p_COM)
+    m_w = plant.M_w
+    J_w_O = np.zeros((3, 3))
+    mc = plant.M_b * plant.p_COM
+    for i, R in enumerate(_wheel_frames(plant)):
+        c = plant.wheel_centres[i]
+        J_w_O += R @ parts["I_wheel"] @ R.T + m_w * _pa(c)
+        mc = mc - m_w * c
+    m_core = plant.M_b - 3 * m_w
+    c_core = mc / m_core
+    J_core = J_tot_O - J_w_O - m_core * _pa(c_core)
+    return m_core, c_core, 0.5 * (J_core + J_core.T)
+
+
+def build_rollers_mjcf(params: Params, n_rollers: int = N_ROLLERS, roller_radius: float = ROLLER_RADIUS,
+                       friction: float = ROLLER_FRICTION, timestep: float = TIMESTEP,
+                       integrator: str = INTEGRATOR, noslip: bool = True) -> mjcf.RootElement:
+    """The ``rollers`` Kugle as an ``mjcf.RootElement`` (module docstring)."""
+    plant = KuglePlant.from_params(params)
+    builder._check_supported(plant, params.source)
+    r_k, r_w = plant.r_k, plant.r_w
+    parts = wheel_parts(plant, n_rollers, roller_radius)
+
+    root = mjcf.RootElement(model=f"kugle_{VARIANT}")
+    root.compiler.angle = "radian"
+    root.compiler.inertiafromgeom = "false"
+    root.option.timestep = timestep
+    root.option.integrator = integrator
+    root.option.gravity = [0.0, 0.0, -plant.g]
+    root.option.cone = "elliptic"
+    if noslip:
+        root.option.noslip_iterations = NOSLIP_ITERATIONS
+        root.option.noslip_tolerance = NOSLIP_TOLERANCE
+    root.size.memory = "64M"
+    root.visual.headlight.ambient = [0.4, 0.4, 0.4]
+    root.asset.add("texture", name="grid", type="2d", builtin="checker", width=256, height=256,
+                   rgb1=[0.85, 0.85, 0.85], rgb2=[0.75, 0.75, 0.75])
+    root.asset.add("material", name="floor", texture="grid", texrepeat=[16, 16])
+    root.worldbody.add("light", name="sun", pos=[0.5, -0.5, 2.0], dir=[-0.25, 0.25, -1.0])
+
+    floor_contact = dict(condim=builder.CONTACT_CONDIM,
+                         friction=[builder.SLIDING_FRICTION, builder.TORSIONAL_FRICTION, 0.0],
+                         solimp=list(builder.CONTACT_SOLIMP), solref=list(builder.CONTACT_SOLREF))
+    root.worldbody.add("geom", name="floor", type="plane", size=[5.0, 5.0, 0.05], material="floor",
+                       contype=1, conaffinity=1, **floor_contact)
+
+    z0 = builder.rest_height(plant)
+    ball = root.worldbody.add("body", name="ball", pos=[0.0, 0.0, z0])
+    ball.add("freejoint", name="ball")
+    ball.add("inertial", pos=[0, 0, 0], mass=plant.M_k, diaginertia=[plant.J_k] * 3)  # Kugle Table 2.1
+    ball.add("geom", name="ball", type="sphere", size=[r_k], rgba=builder.BALL_RGBA, density=0,
+             contype=1, conaffinity=1, **floor_contact)
+    for axis in ([1, 0, 0], [0, 1, 0]):
+        ball.add("geom", name=f"ball_band_{'xy'[axis.index(1)]}", type="cylinder", zaxis=axis,
+                 size=[r_k * 1.002, 0.004], rgba=[0.95, 0.95, 0.95, 1], density=0, contype=0, conaffinity=0,
+                 group=1)
+
+    body = root.worldbody.add("body", name="body", pos=[0.0, 0.0, z0])
+    body.add("freejoint", name="body")
+    m_core, c_core, J_core = core_inertial(plant, parts)
+    body.add("inertial", pos=c_core, mass=m_core,
+             fullinertia=[J_core[0, 0], J_core[1, 1], J_core[2, 2], J_core[0, 1], J_core[0, 2], J_core[1, 2]])
+    draw = dict(density=0, contype=0, conaffinity=0, group=1)
+    top = 2.0 * float(plant.p_COM[2])
+    body.add("geom", name="body_column", type="cylinder", fromto=[0, 0, r_k + r_w + 0.03, 0, 0, top],
+             size=[0.09], rgba=builder.BODY_RGBA, **draw)
+    body.add("geom", name="com", type="sphere", pos=plant.p_COM, size=[0.015], rgba=[0.1, 0.1, 0.9, 1], **draw)
+
+    n_r = n_rollers
+    rho, rc, h = roller_radius, parts["rc"], parts["h"]
+    for i, R in enumerate(_wheel_frames(plant)):
+        k = i + 1
+        centre = plant.wheel_centres[i]
+        wheel = body.add("body", name=f"wheel_{k}", pos=centre, xyaxes=[*R[:, 0], *R[:, 1]])
+        wheel.add("joint", name=f"wheel_{k}", type="hinge", axis=[0, 0, 1], armature=parts["armature"])
+        wheel.add("inertial", pos=[0, 0, 0], mass=parts["m_hub"], diaginertia=list(parts["hub_I"]))
+        wheel.add("geom", name=f"hub_{k}", type="cylinder", size=[rc - 0.4 * rho, 0.006],
+                  rgba=builder.WHEEL_RGBA, **draw)
+        for j in range(n_r):
+            phi = 2 * math.pi * j / n_r
+            Rr = _frame([math.cos(phi), math.sin(phi), 0], [-math.sin(phi), math.cos(phi), 0])
+            roller = wheel.add("body", name=f"wheel_{k}_roller_{j}", pos=rc * Rr[:, 0],
+                               xyaxes=[*Rr[:, 0], *Rr[:, 1]])
+            roller.add("joint", name=f"wheel_{k}_roller_{j}", type="hinge", axis=[0, 1, 0],
+                       armature=ROLLER_ARMATURE, damping=ROLLER_DAMPING)
+            roller.add("inertial", pos=[0, 0, 0], mass=ROLLER_MASS, diaginertia=list(parts["roller_I"]))
+            roller.add("geom", name=f"wheel_{k}_roller_{j}", type="ellipsoid", size=[rho, h, rho],
+                       rgba=ROLLER_RGBA, density=0, contype=0, conaffinity=0)
+            root.contact.add("pair", geom1=f"wheel_{k}_roller_{j}", geom2="ball", condim=ROLLER_CONDIM,
+                             friction=[friction, friction, 0.005, 0.0001, 0.0001],
+                             solref=list(ROLLER_SOLREF), solimp=list(ROLLER_SOLIMP))
+        root.actuator.add("motor", name=f"motor_{k}", joint=f"wheel_{k}", gear=[1.0],
+                          ctrllimited=True, ctrlrange=[-plant.tau_limit, plant.tau_limit])  # Kugle App. O.2
+    return root
+
+
+def to_xml(params: Params, **kw) -> str:
+    return build_rollers_mjcf(params, **kw).to_xml_string(precision=16, zero_threshold=1e-300)
+
+
+def compile_rollers_model(params: Params, **kw):
+    """A compiled ``mujoco.MjModel`` of the ``rollers`` Kugle."""
+    import mujoco
+
+    return mujoco.MjModel.from_xml_string(to_xml(params, **kw))
+
+
+# --- layout ----------------------------------------------------------------------------------------------------
+
+def wheel_qpos_index(model) -> list[int]:
+    return [int(model.jnt_qposadr[model.joint(f"wheel_{k}").id]) for k in (1, 2, 3)]
+
+
+def wheel_qvel_index(model) -> list[int]:
+    return [int(model.jnt_dofadr[model.joint(f"wheel_{k}").id]) for k in (1, 2, 3)]
+
+
+def body_quaternion(qpos) -> tuple[float, float, float, float]:
+    return (qpos[10], qpos[11], qpos[12], qpos[13])
+
+
+def body_tilt(qpos) -> float:
+    """Angle [rad] between the body's z axis and the world vertical."""
+    w, x, y, z = qpos[10], qpos[11], qpos[12], qpos[13]
+    n2 = w * w + x * x + y * y + z * z
+    return math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y) / n2)))
+
+
+def thesis_state(qpos, qvel) -> np.ndarray:
+    """The thesis's state (5.97) of this model's (qpos, qvel): the ball centre's x, y and velocity, the body's
+    world attitude q (the body free joint's quaternion) and qd = 1/2 q o [0, ^B omega_B] (H.49)."""
+    qpos, qvel = np.asarray(qpos[:14], dtype=float), np.asarray(qvel[:12], dtype=float)
+    q = qpos[10:14] / np.linalg.norm(qpos[10:14])
+    qd = 0.5 * quat.multiply(q, np.concatenate([[0.0], qvel[9:12]]))
+    return np.concatenate([qpos[0:2], q, qvel[0:2], qd])
+
+
+def omega_rel(qpos, qvel) -> np.ndarray:
+    """The body's angular velocity relative to the ball, in body coordinates (the ideal variant's body qvel)."""
+    qk, qb = np.asarray(qpos[3:7], float), np.asarray(qpos[10:14], float)
+    w_k_world = quat.rotate(qk, np.asarray(qvel[3:6], float))
+    return np.asarray(qvel[9:12], float) - quat.rotate(quat.conjugate(qb), w_k_world)
+
+
+def wheel_slip(model, qpos, qvel, plant: KuglePlant) -> np.ndarray:
+    """Rim slip speeds [m/s] r_w (theta_dot - (r_k/r_w) C omega_rel) of the three wheels."""
+    th = np.asarray(qvel)[wheel_qvel_index(model)]
+    return plant.r_w * (th - plant.ratio * plant.C @ omega_rel(qpos, qvel))
+
+
+def ball_slip(qpos, qvel, r_k: float) -> tuple[np.ndarray, float]:
+    """(horizontal slip velocity [m/s] of the ball's floor contact point, ball yaw rate [rad/s])."""
+    qk = np.asarray(qpos[3:7], float)
+    w = quat.rotate(qk, np.asarray(qvel[3:6], float))
+    v = np.asarray(qvel[0:3], float) + np.cross(w, [0.0, 0.0, -r_k])
+    return v[:2], float(w[2])
+
+
+def initial_state(params: Params, model, q_body, ball_quat=(1.0, 0.0, 0.0, 0.0)):
+    """(qpos, qvel) at rest, body at world attitude q_body about the ball centre, wheels and rollers at 0."""
+    import mujoco
+
+    plant = KuglePlant.from_params(params)
+    d = mujoco.MjData(model)
+    qpos = d.qpos.copy()
+    z0 = builder.rest_height(plant)
+    qpos[0:3] = [0, 0, z0]
+    qpos[3:7] = ball_quat
+    qpos[7:10] = [0, 0, z0]
+    qpos[10:14] = np.asarray(q_body, float) / np.linalg.norm(q_body)
+    return qpos, np.zeros(model.nv)
+
+
+def on_rollers_state(controller):
+    """A Kugle controller of ``controllers/kugle/`` fed from this model's state (see robot.OnThesisState)."""
+    from cubli_mj.robots.kugle.robot import OnThesisState
+
+    return OnThesisState(controller, thesis_state)
+
+
+def make_simulation(params: Params, controller, model=None):
+    """A :class:`cubli_mj.simulation.Simulation` of the rollers model under ``controller`` (from :func:`on_rollers_state`)."""
+    from cubli_mj.simulation import MotorLimits, Simulation
+
+    plant = KuglePlant.from_params(params)
+    model = compile_rollers_model(params) if model is None else model
+    return Simulation(
+        model, controller, MotorLimits(plant.tau_limit, plant.omega_w_max),
+        control_rate_hz=params.controller.rate_hz, record_rate_hz=params.simulation.record_rate_hz,
+        tilt_rad=body_tilt, divergence_tilt_rad=math.radians(params.simulation.divergence_tilt_deg))
