@@ -53,7 +53,11 @@ def jsonable(value):
     return value
 
 
-def summarize(robot, params, controller, traj: Trajectory, requested_duration: float, tilt_deg0: float,
+#: MuJoCo's integrator enum -> the names of the parameter files
+INTEGRATORS = {0: "Euler", 1: "RK4", 2: "implicit", 3: "implicitfast"}
+
+
+def summarize(robot, params, model, controller, traj: Trajectory, requested_duration: float, tilt_deg0: float,
               seed: int, overrides: Sequence[str]) -> dict:
     """The run's ``summary.json`` (the design card's required keys, then details)."""
     tilt = np.degrees([robot.tilt_rad(q) for q in traj.qpos])
@@ -64,7 +68,7 @@ def summarize(robot, params, controller, traj: Trajectory, requested_duration: f
         "robot": robot.name,
         "controller": controller.name,
         "duration_s": requested_duration,
-        "timestep_s": float(params.simulation.timestep),
+        "timestep_s": float(model.opt.timestep),  # what was simulated (a model variant may set its own)
         "control_rate_hz": float(params.controller.rate_hz),
         "initial_tilt_deg": float(tilt[0]),
         "final_tilt_deg": float(tilt[-1]),
@@ -81,7 +85,7 @@ def summarize(robot, params, controller, traj: Trajectory, requested_duration: f
         "simulated_s": simulated,
         "settling_band_deg": band,
         "requested_tilt_deg": tilt_deg0,
-        "integrator": params.simulation.integrator,
+        "integrator": INTEGRATORS.get(int(model.opt.integrator), str(model.opt.integrator)),
         "seed": seed,
         "params_file": params.source.split(" + ")[0],
         "overrides": list(overrides),
@@ -111,8 +115,9 @@ def write_artifacts(out: Path, robot, params, sim, traj: Trajectory, summary: di
             f, t=traj.t, qpos=traj.qpos, qvel=traj.qvel, ctrl=traj.ctrl, ctrl_requested=traj.controller_ctrl,
             wheel_speed=traj.wheel_speed,
             tilt_deg=tilt, joint_names=np.array(traj.joint_names), actuator_names=np.array(traj.actuator_names),
-            qpos_labels=np.array(robot.qpos_labels), qvel_labels=np.array(robot.qvel_labels),
-            ctrl_labels=np.array(robot.ctrl_labels),
+            **{f"{name}_labels": np.array(labels) for name, labels, width in (
+                ("qpos", robot.qpos_labels, traj.qpos.shape[1]), ("qvel", robot.qvel_labels, traj.qvel.shape[1]),
+                ("ctrl", robot.ctrl_labels, traj.ctrl.shape[1])) if len(labels) == width},  # layout labels, if they fit
         )
     title = f"{robot.name} / {summary['controller']}"
     series = robot.log_series(params, traj) if (rerun or plot) else None
@@ -148,6 +153,6 @@ def simulate(robot, params, controller_name: str, duration: float, tilt_deg: flo
     sim = robot.make_simulation(params, controller)
     sim.set_state(qpos, qvel)
     traj = sim.run(duration, progress=progress)
-    summary = summarize(robot, params, controller, traj, duration, tilt_deg, seed, overrides)
+    summary = summarize(robot, params, sim.model, controller, traj, duration, tilt_deg, seed, overrides)
     written = write_artifacts(Path(out), robot, params, sim, traj, summary, rerun, plot) if out is not None else []
     return RunResult(summary, traj, Path(out) if out is not None else None, written)

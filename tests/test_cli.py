@@ -243,3 +243,16 @@ def test_kugle_crosscheck_and_linearize(capsys):
     assert code == 0 and json.loads(out)["passed"] is True
     code, out, _ = run_cli(capsys, "linearize", "kugle")
     assert code == 0 and "J.7" in out
+
+
+def test_kugle_rollers_variant_from_the_cli_and_divergence(tmp_path, capsys):
+    code, _, _ = run_cli(capsys, "simulate", "kugle", "--set", "model.variant=rollers", "--tilt", "3",
+                         "--duration", "1", "--no-plot", "--out", str(tmp_path / "r"))
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert code == 0 and not summary["diverged"] and summary["integrator"] == "implicitfast"
+    assert summary["max_tilt_deg"] < 5.0 and (tmp_path / "r" / "run.rrd").exists()
+    traj = np.load(tmp_path / "r" / "trajectory.npz")
+    assert "qpos_labels" not in traj and len(traj["joint_names"]) > 4  # the rollers' own layout
+    code, _, _ = run_cli(capsys, "simulate", "kugle", "--controller", "none", "--no-rerun", "--no-plot",
+                         "--out", str(tmp_path / "n"))
+    assert code == 1 and json.loads((tmp_path / "n" / "summary.json").read_text())["diverged"] is True

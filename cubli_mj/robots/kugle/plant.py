@@ -107,6 +107,7 @@ SCHEMA = {
         "gravity": Field(float, "m/s^2", "nonnegative", "g, Table 2.1"),
     },
     "simulation": SIMULATION_SECTION,
+    "model": {"variant": Field(str, check=("ideal", "rollers"), doc="MuJoCo model: ideal or rollers")},
     "controller": {
         "rate_hz": Field(float, "Hz", "positive", "control rate, §7.3"),
         "smc_surface": Field(str, check=("quaternion_derivative", "angular_velocity"),

@@ -12,6 +12,10 @@ Layout (also in the README):
 ``ctrl``   ``[tau_1, tau_2, tau_3]``: output-shaft torques of the three omniwheel motors [N m] (thesis's tau_0..2)
 =========  ========================================================================================
 
+That is the ``ideal`` variant (``[model] variant``). The ``rollers`` variant (``rollers.py``) has the body on its own
+free joint and the wheels and rollers as bodies on hinges, so its qpos and qvel are longer; its runs write the
+joint names but not these labels.
+
 The body's attitude in the world is qk o qr; ``builder.thesis_state`` converts to the thesis's state (5.97).
 """
 
@@ -48,8 +52,16 @@ class OnThesisState:
         return np.asarray(self.controller(t, self.to_thesis_state(qpos, qvel))).tolist()
 
 
+IDEAL_NQ = 11  # the ideal variant's qpos length; the rollers variant's is longer (its body has a free joint)
+
+
 def body_quaternion(qpos) -> tuple[float, float, float, float]:
-    """The body's attitude in the world, qk o qr, in plain floats."""
+    """The body's attitude in the world, in plain floats: qk o qr for the ideal variant, the body's free-joint
+    quaternion for the rollers variant (told apart by the length of qpos)."""
+    if len(qpos) != IDEAL_NQ:
+        from cubli_mj.robots.kugle.rollers import body_quaternion as rollers_body_quaternion
+
+        return rollers_body_quaternion(qpos)
     a0, a1, a2, a3 = qpos[3], qpos[4], qpos[5], qpos[6]
     b0, b1, b2, b3 = qpos[7], qpos[8], qpos[9], qpos[10]
     return (a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3, a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
@@ -77,6 +89,13 @@ class KugleSpec(RobotSpec):
         raise ParamError("the kugle has no URDF export: its ball-floor contact and omniwheel coupling have no URDF "
                          "form (use --format mjcf)")
 
+    def mjcf_xml(self, params: Params) -> str:
+        if params.model.variant == "rollers":
+            from cubli_mj.robots.kugle import rollers
+
+            return rollers.to_xml(params)
+        return super().mjcf_xml(params)
+
     def model_from_file(self, path):
         from cubli_mj.robots.kugle import builder
 
@@ -92,10 +111,16 @@ class KugleSpec(RobotSpec):
             return ZeroTorque(3)
         rate = params.controller.rate_hz
         if name == "lqr":
-            return OnThesisState(BalanceLQR(KuglePlant.from_params(params), rate_hz=rate))
-        if name == "velocity-lqr":  # station keeping: zero velocity command, position latched
-            return OnThesisState(VelocityLQR(KuglePlant.from_params(params), rate_hz=rate))
-        return OnThesisState(SlidingModeController.from_params(params, reference=ConstantReference()))
+            controller = BalanceLQR(KuglePlant.from_params(params), rate_hz=rate)
+        elif name == "velocity-lqr":  # station keeping: zero velocity command, position latched
+            controller = VelocityLQR(KuglePlant.from_params(params), rate_hz=rate)
+        else:
+            controller = SlidingModeController.from_params(params, reference=ConstantReference())
+        if params.model.variant == "rollers":
+            from cubli_mj.robots.kugle.rollers import thesis_state
+
+            return OnThesisState(controller, thesis_state)
+        return OnThesisState(controller)
 
     def initial_state(self, params: Params, tilt_deg: float, rng: np.random.Generator):
         """At rest with (roll, pitch, yaw) = (DEG, -DEG, DEG) as in Ch. 10; deterministic."""
@@ -104,8 +129,12 @@ class KugleSpec(RobotSpec):
         from cubli_mj.robots.kugle.analytic import KugleAnalytic
 
         a = math.radians(tilt_deg)
-        x = KugleAnalytic.state(q=quaternion_from_euler(a, -a, a))
-        return builder.mujoco_state(KuglePlant.from_params(params), x)
+        q = quaternion_from_euler(a, -a, a)
+        if params.model.variant == "rollers":
+            from cubli_mj.robots.kugle import rollers
+
+            return rollers.initial_state(params, rollers.compile_rollers_model(params), q)
+        return builder.mujoco_state(KuglePlant.from_params(params), KugleAnalytic.state(q=q))
 
     def tilt_rad(self, qpos) -> float:
         return body_tilt(qpos)
@@ -114,6 +143,10 @@ class KugleSpec(RobotSpec):
         from cubli_mj.robots.kugle import builder
         from cubli_mj.simulation import MotorLimits, Simulation
 
+        if params.model.variant == "rollers":
+            from cubli_mj.robots.kugle import rollers
+
+            return rollers.make_simulation(params, controller)
         plant = KuglePlant.from_params(params)
         return Simulation(
             builder.compile_model(params), controller, MotorLimits(plant.tau_limit, plant.omega_w_max),
