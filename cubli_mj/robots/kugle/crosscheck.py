@@ -1,7 +1,7 @@
 """The Kugle's cross-checks so far (issue 4, in progress): the ``ideal`` MuJoCo model against the analytic model
 of Ch. 5 (``analytic.py``, derived with sympy) and against the thesis's assumptions (§3.2), and the linearization
-at upright against (J.7)/(J.8)/(J.14) (:func:`linearization_report`). The coupled linearization (J.12)/(J.13), the
-planar model and (S.10) are still to come.
+at upright against (J.7)/(J.8)/(J.14) (:func:`linearization_report`). The coupled linearization (J.10)-(J.13)
+(:func:`coupled_linearization_checks`), the planar model of App. K and (S.10) (:func:`planar_checks`) follow.
 
 The ball-floor contact is the only departure from the thesis in the ``ideal`` model (design.md): torsional
 friction stops yaw spin and the noslip solver suppresses slip. At static states the two models agree to the
@@ -328,7 +328,7 @@ def run_all(params: Params) -> list[CheckResult]:
     eig_mj, eig_an, eig_sw = (sorted_eigenvalues(M) for M in (A_mj, A_an, A_sw))
     eig_gap, _ = match_poles(eig_mj, eig_an, floor=1.0)
     J7_gap = np.abs(A_sw - thesis_A())
-    return [
+    return coupled_linearization_checks(params) + planar_checks(params) + [
         CheckResult("omniwheel inertia = armature J_w (r_k/r_w)^2 diag(C^T C) on the body joint",
                     float(np.abs(armature - expected).max() / expected.max()), 1e-12, "relative",
                     "the same numbers through the builder's custom numeric and mj_setConst: rounding only",
@@ -377,4 +377,275 @@ def run_all(params: Params) -> list[CheckResult]:
                      "J8_max_abs": float(np.abs(B_sw - thesis_B()).max()),
                      "J14_unstable_analytic": [float(z.real) for z in eig_sw[:2]],
                      "table_2_1_labelling_max_abs": float(np.abs(A_an - thesis_A()).max())}),
+    ]
+
+
+# --- the coupled linearization (J.10)-(J.13) ----------------------------------------------------------------------
+#
+# Point (J.10): roll 5 deg (q = [cos 2.5 deg, sin 2.5 deg, 0, 0]), xd = 0.1, yd = 0.2 m/s, the body not rotating
+# (qd = 0), zero torque. Away from upright q0 is not normal to |q| = 1, so MuJoCo's columns are taken as directional
+# derivatives along a basis T (12 x 10) of the tangent space of {|q| = 1, q.qd = 0}: x, y, xd, yd and body-frame
+# rotations dq = 1/2 q o [0, e_k] (and the same for qd; tangent because qd = 0 at the point). The analytic model's
+# A (elementwise central differences off the sphere, like the thesis's) is compared as A T.
+
+#: (J.10) as the digest gives it.
+J10_ROLL_DEG = 5.0
+J10_VELOCITY = (0.1, 0.2)
+#: (J.12), the printed nonzero acceleration-row entries (row, column) into x (5.97), two decimals (digest §3.8).
+THESIS_J12 = {(6, 4): -9.52, (6, 5): -0.42, (6, 8): -0.03, (6, 11): -0.01,
+              (7, 2): -0.56, (7, 3): 9.35, (7, 8): -0.07,
+              (8, 2): 0.08, (8, 3): -1.21,
+              (9, 2): -1.29, (9, 3): 13.76, (9, 8): -0.04, (9, 11): 0.01,
+              (10, 4): 13.94, (10, 8): 0.01, (10, 9): 0.01, (10, 10): 0.02, (10, 11): 0.01,
+              (11, 5): -0.03, (11, 8): -0.02, (11, 9): -0.19, (11, 10): 0.37, (11, 11): -0.02}
+#: The entry whose printed sign differs (digest §3.9 and §10 item 19): qdd3/qd2 printed +0.37, the model gives
+#: -0.373. Excluded from the elementwise check; its magnitude is pinned separately (|.| to the print).
+J12_SIGN_EXCEPTION = (11, 10)
+#: (J.13), acceleration rows of B in the row order of (J.8), two decimals.
+THESIS_J13 = np.array([[-0.07, -1.11, 0.97], [1.20, -0.60, -0.60], [-0.03, 0.02, 0.02], [0.70, -0.35, -0.35],
+                       [0.33, 0.93, -0.27], [-6.88, -6.77, -6.99]])
+#: Tolerance for (J.12)/(J.13): one unit of the last printed digit. Half a unit (0.005) is what rounding allows; the
+#: digest (§3.9) finds the <= 0.02 entries within +-0.01 and we measure two misses beyond 0.005: qdd2/qd0 0.0199
+#: printed 0.01 (0.0099) and qdd2/q2 13.9454 printed 13.94 (0.0054, relative 4e-4, the size of (J.8)'s qdd3 gap
+#: from the rounded J_w). The details list every gap above 0.005.
+J12_TOLERANCE = 0.01
+#: Tolerances MuJoCo FD vs analytic at (J.10) [1/s^2, m/s^2 per unit of the tangent coordinates].
+#: - positions and B, and all columns with the wheel inertia removed: the soft normal contact's residual, a
+#:   relative 4e-5 of the largest entries (~14 -> ~6e-4) plus FD truncation; 2e-3.
+#: - velocity columns with the wheel inertia: the two models' velocity terms differ by O(J_w (r_k/r_w)^2 w^2)
+#:   (module docstring); their velocity derivative is O(J_w (r_k/r_w)^2 w) / J ~ 0.021 * 1.7 / 1.3..7 ~ 0.005..0.03
+#:   at |w| = |v| / r_k = 1.7 rad/s. Reported, checked only against that bound (0.05).
+J10_TOLERANCE = 2e-3
+J10_VELOCITY_TOLERANCE = 0.05
+
+
+def j10_state(plant: KuglePlant | None = None) -> np.ndarray:
+    r = math.radians(J10_ROLL_DEG)
+    return KugleAnalytic.state((0.0, 0.0), (math.cos(r / 2), math.sin(r / 2), 0.0, 0.0), J10_VELOCITY)
+
+
+def thesis_A12() -> np.ndarray:
+    A = np.zeros((12, 12))
+    A[:6, 6:] = np.eye(6)
+    for (i, j), value in THESIS_J12.items():
+        A[i, j] = value
+    return A
+
+
+def tangent_basis(x0) -> tuple[np.ndarray, list[str]]:
+    """T (12 x 10) at a state with qd = 0: columns x, y, rot_x, rot_y, rot_z (dq = 1/2 q o e_k), xd, yd, and the
+    same rotations for qd."""
+    x0 = np.asarray(x0, dtype=float)
+    if np.abs(x0[DQ := slice(8, 12)]).max() > 0.0:
+        raise ValueError("tangent_basis: the body must not rotate at the point (qd = 0)")
+    q = x0[2:6]
+    T = np.zeros((12, 10))
+    T[0, 0] = T[1, 1] = T[6, 5] = T[7, 6] = 1.0
+    for k in range(3):
+        e = np.zeros(4)
+        e[k + 1] = 1.0
+        t = 0.5 * quat.multiply(q, e)
+        T[2:6, 2 + k] = t
+        T[DQ, 7 + k] = t
+    return T, ["x", "y", "rot_x", "rot_y", "rot_z", "xd", "yd", "rotd_x", "rotd_y", "rotd_z"]
+
+
+def _on_sphere(x) -> np.ndarray:
+    x = np.array(x, dtype=float)
+    x[2:6] /= np.linalg.norm(x[2:6])
+    q = x[2:6]
+    x[8:12] -= q * float(q @ x[8:12])
+    return x
+
+
+def mujoco_directional_linearization(params: Params, x0, eps: float = FD_EPS) -> tuple[np.ndarray, np.ndarray]:
+    """(D, B): MuJoCo's chidd differentiated along :func:`tangent_basis` (6 x 10) and in tau (6 x 3) at ``x0``
+    (zero torque), central differences, the perturbed states put back on {|q| = 1, q.qd = 0} (an O(eps^2) change,
+    symmetric, so it cancels in the central difference)."""
+    plant = KuglePlant.from_params(params)
+    model = builder.compile_model(params)
+    data = mujoco.MjData(model)
+    T, _ = tangent_basis(x0)
+    zero = np.zeros(3)
+    D = np.zeros((6, T.shape[1]))
+    for j in range(T.shape[1]):
+        D[:, j] = (mujoco_accelerations(plant, model, data, _on_sphere(x0 + eps * T[:, j]), zero)
+                   - mujoco_accelerations(plant, model, data, _on_sphere(x0 - eps * T[:, j]), zero)) / (2.0 * eps)
+    B = np.zeros((6, 3))
+    for j in range(3):
+        d = np.zeros(3)
+        d[j] = FD_TORQUE
+        B[:, j] = (mujoco_accelerations(plant, model, data, x0, d)
+                   - mujoco_accelerations(plant, model, data, x0, -d)) / (2.0 * FD_TORQUE)
+    return D, B
+
+
+def coupled_linearization_checks(params: Params) -> list[CheckResult]:
+    """(J.10)-(J.13): MuJoCo FD vs the analytic model (with and without the wheel inertia), and the analytic model
+    with the swapped labelling vs the printed (J.12)/(J.13)."""
+    x0 = j10_state()
+    T, tnames = tangent_basis(x0)
+    pos, vel = [0, 1, 2, 3, 4], [5, 6, 7, 8, 9]
+    out = {}
+    for label, p in (("nominal", params), ("no_wheel_inertia",
+                                           params.with_overrides({k: 0.0 for k in WHEEL_INERTIA_KEYS}))):
+        A_an, B_an = KugleAnalytic(KuglePlant.from_params(p)).linearize(x0)
+        D_mj, B_mj = mujoco_directional_linearization(p, x0)
+        G = np.abs(D_mj - A_an[6:] @ T)
+        out[label] = {"pos": float(G[:, pos].max()), "vel": float(G[:, vel].max()),
+                      "B": float(np.abs(B_mj - B_an[6:]).max()), "D_mujoco": D_mj, "D_analytic": A_an[6:] @ T}
+    nom, zero = out["nominal"], out["no_wheel_inertia"]
+    A_sw, B_sw = KugleAnalytic(KuglePlant.from_params(swapped_labelling(params))).linearize(x0)
+    gap = np.abs(A_sw - thesis_A12())
+    i, j = J12_SIGN_EXCEPTION
+    sign_entry = float(A_sw[i, j])
+    gap[i, j] = 0.0
+    gapB = np.abs(B_sw[6:] - THESIS_J13)
+    big = {f"{ACCELERATION_ROWS[r - 6]}/{STATE_NAMES[c]}": [float(A_sw[r, c]), float(thesis_A12()[r, c])]
+           for r, c in zip(*np.nonzero(gap > 0.005))}
+    G = np.abs(nom["D_mujoco"] - nom["D_analytic"])
+    differing = {f"{ACCELERATION_ROWS[r]}/{tnames[c]}": [float(nom["D_mujoco"][r, c]), float(nom["D_analytic"][r, c])]
+                 for r, c in zip(*np.nonzero(G > J10_TOLERANCE))}
+    return [
+        CheckResult("coupled linearization (J.10): MuJoCo FD = analytic, all columns and B, wheel inertia removed",
+                    max(zero["pos"], zero["vel"], zero["B"]), J10_TOLERANCE, "1/s^2, m/s^2",
+                    "directional central differences along the tangent space of |q| = 1 (rotations 1/2 q o e_k); "
+                    "with J_w = 0 the two models' velocity terms agree (module docstring), so only the soft normal "
+                    "contact separates them: a relative ~4e-5 of the entries (<= 7 per unit rotation)",
+                    {"position_columns": zero["pos"], "velocity_columns": zero["vel"], "B": zero["B"],
+                     "columns": tnames}),
+        CheckResult("coupled linearization (J.10): MuJoCo FD = analytic B with the wheel inertia",
+                    nom["B"], 1e-5, "m/s^2 per N m",
+                    "the torque enters both models through the same input map (5.57); qacc is affine in ctrl, "
+                    "so only the contact softness (relative 4e-5 of the accelerations, ~1e-6 here) is left"),
+        CheckResult("coupled linearization (J.10): MuJoCo FD vs analytic A with the wheel inertia (bounded, not matched)",
+                    max(nom["pos"], nom["vel"]), J10_VELOCITY_TOLERANCE, "1/s^2, m/s^2",
+                    "not a match at a moving state: the models' wheel-inertia velocity terms differ by "
+                    "O(J_w (r_k/r_w)^2 w^2) (module docstring; J_w (r_k/r_w)^2 = 0.021 kg m^2, w = 1.7 rad/s), so "
+                    "their derivatives in attitude and velocity differ by up to ~0.05; with J_w = 0 the same "
+                    "columns agree to 3e-4 (check above). Entries differing by more than 2e-3 are listed",
+                    {"position_columns": nom["pos"], "velocity_columns": nom["vel"],
+                     "differing_entries_mujoco_analytic": differing}),
+        CheckResult("coupled linearization (J.10): analytic with J_bx/J_by swapped = (J.12)/(J.13) as printed",
+                    max(float(gap.max()), float(gapB.max())), J12_TOLERANCE, "1/s^2, m/s^2",
+                    "two printed decimals: one unit (0.01; digest §3.9: the small entries within +-0.01). "
+                    "Excluded: qdd3/qd2, printed +0.37, the model -0.373 (sign, digest §10 item 19), its magnitude "
+                    "pinned in the details",
+                    {"A_max_abs": float(gap.max()), "B_max_abs": float(gapB.max()),
+                     "entries_beyond_half_unit": big,
+                     "sign_exception_qdd3_qd2": {"model": sign_entry, "printed": 0.37,
+                                                 "magnitude_gap": abs(abs(sign_entry) - 0.37)}}),
+    ]
+
+
+# --- the planar model of App. K and the steady tilt-to-acceleration coefficient (S.10) ---------------------------
+#
+# Soundness: the x-z plane is a mirror plane of the robot (wheel 0 at gamma = 0, wheels 1 and 2 mirror images, COM
+# aligned, diagonal inertia), so a pitch motion with mirror-symmetric torques (tau_0 = 0, tau_1 = -tau_2: the
+# wheel axes are mirrored) stays exactly planar in the full model, and (K.46)-(K.51) are its exact equations there
+# once the virtual wheel is the three real ones lumped: J_w,planar = J_w r_w^2 sum v_i^2 with v = the wheel rates
+# per unit xd (body still). Nothing is small-angle except the absence of out-of-plane motion; the check uses a
+# 1.5 deg start so the 0.3 s run stays within a few degrees. The inclination theta is the pitch (about +y).
+
+PLANAR_START_DEG = 1.5
+PLANAR_SECONDS = 0.3
+PLANAR_TORQUE = 0.3   # [N m] of the virtual wheel, constant, open loop
+
+
+def planar_parameters(plant: KuglePlant) -> dict:
+    """The constants of (K.46)-(K.51) from the full plant, with the kinematic check that the planar virtual wheel
+    rate psi_dot = xd / r_w - (r_k / r_w) theta_dot is what the real wheels see (up to the lumping)."""
+    an = KugleAnalytic(plant)
+    v = an.wheel_rates(an.state(velocity=(1.0, 0.0)))              # per unit xd, body still
+    w = an.wheel_rates(an.state(omega=(0.0, 1.0, 0.0)))            # per unit pitch rate, ball still
+    if not np.allclose(w, -plant.r_k * v, atol=1e-12 * max(1.0, np.abs(v).max())):
+        raise RuntimeError("the wheels do not see xd / r_w - (r_k / r_w) theta_dot (K.11)")
+    s = float(v @ v)
+    return {"M_k": plant.M_k, "J_k": plant.J_k, "r_k": plant.r_k, "M_b": plant.M_b, "l": plant.l, "g": plant.g,
+            "J_b": plant.J_by, "r_w": plant.r_w, "J_w": plant.J_w * plant.r_w**2 * s,
+            "torque_pattern": v / (plant.r_w * s)}   # tau_i = pattern_i tau_planar: the same power tau psi_dot
+
+
+def planar_derivative(pp: dict, z, tau: float) -> np.ndarray:
+    """(K.46)-(K.51): z = [x, theta, xd, theta_d]."""
+    x, th, xd, thd = z
+    rk, rw, Jw, Mb, l = pp["r_k"], pp["r_w"], pp["J_w"], pp["M_b"], pp["l"]
+    m12 = Mb * l * math.cos(th) - Jw * rk / rw**2
+    M = np.array([[pp["J_k"] / rk**2 + Jw / rw**2 + pp["M_k"] + Mb, m12],
+                  [m12, pp["J_b"] + Mb * l**2 + Jw * rk**2 / rw**2]])
+    rhs = np.array([Mb * l * math.sin(th) * thd**2 + tau / rw, Mb * pp["g"] * l * math.sin(th) - rk / rw * tau])
+    return np.concatenate([[xd, thd], np.linalg.solve(M, rhs)])
+
+
+def planar_simulate(pp: dict, z0, tau: float, dt: float, steps: int) -> np.ndarray:
+    out = np.empty((steps + 1, 4))
+    z = np.array(z0, dtype=float)
+    out[0] = z
+    for k in range(steps):
+        k1 = planar_derivative(pp, z, tau)
+        k2 = planar_derivative(pp, z + 0.5 * dt * k1, tau)
+        k3 = planar_derivative(pp, z + 0.5 * dt * k2, tau)
+        k4 = planar_derivative(pp, z + dt * k3, tau)
+        z = z + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        out[k + 1] = z
+    return out
+
+
+def planar_steady_coefficient(pp: dict) -> float:
+    """K2 of docs/errata.md: at constant tilt, a / theta = M_b g l / (M_b l + r_k (M_k + J_k / r_k^2 + M_b))
+    [m/s^2 per rad] (the J_w terms cancel); (S.10)'s c_q per unit q2 is twice this (q2 = sin(theta / 2))."""
+    return pp["M_b"] * pp["g"] * pp["l"] / (pp["M_b"] * pp["l"] + pp["r_k"] * (pp["M_k"] + pp["J_k"] / pp["r_k"]**2
+                                                                               + pp["M_b"]))
+
+
+def planar_checks(params: Params) -> list[CheckResult]:
+    plant = KuglePlant.from_params(params)
+    pp = planar_parameters(plant)
+    model = builder.compile_model(params)
+    data = mujoco.MjData(model)
+    th0 = math.radians(PLANAR_START_DEG)
+    x = KugleAnalytic.state(q=quat.from_axis_angle([0.0, 1.0, 0.0], th0))
+    data.qpos[:], data.qvel[:] = builder.mujoco_state(plant, x)
+    tau = pp["torque_pattern"] * PLANAR_TORQUE
+    dt = model.opt.timestep
+    steps = int(round(PLANAR_SECONDS / dt))
+    mj = np.empty((steps + 1, 4))
+    out_of_plane = 0.0
+    for k in range(steps + 1):
+        xs = builder.thesis_state(data.qpos, data.qvel)
+        q, qd = xs[2:6], xs[8:12]
+        omega = KugleAnalytic.body_angular_velocity(xs)
+        mj[k] = [xs[0], 2.0 * math.atan2(q[2], q[0]), xs[6], omega[1]]
+        out_of_plane = max(out_of_plane, abs(xs[1]), abs(q[1]), abs(q[3]), abs(xs[7]), abs(omega[0]), abs(omega[2]))
+        if k < steps:
+            data.ctrl[:] = tau
+            mujoco.mj_step(model, data)
+    pl = planar_simulate(pp, [0.0, th0, 0.0, 0.0], PLANAR_TORQUE, dt, steps)
+    err_th = float(np.abs(mj[:, 1] - pl[:, 1]).max())
+    err_x = float(np.abs(mj[:, 0] - pl[:, 0]).max())
+    # (S.10): MuJoCo's linearization at upright, the tilt held (qdd2 = 0) by the planar torque pattern
+    A_mj, B_mj = mujoco_linearization(params)
+    u = pp["torque_pattern"]
+    cq_mj = float(A_mj[6, 4] - (B_mj[6] @ u) * A_mj[10, 4] / (B_mj[10] @ u))
+    cq_planar = 2.0 * planar_steady_coefficient(pp)
+    return [
+        CheckResult("planar model (K.46)-(K.51) = MuJoCo ideal: 0.3 s from 1.5 deg pitch, planar torque, pitch",
+                    err_th, 1e-6, "rad",
+                    "the x-z plane is a mirror plane, so the motion is exactly planar (out-of-plane states in the "
+                    "details) and App. K is exact there with the lumped wheel; both integrate with RK4 at "
+                    f"dt = {dt:g} and the soft contact's residual is normal to the plane of motion: measured "
+                    "3e-9; 1e-6 allows for the integrators' different stage structure, over a pitch of up to "
+                    f"{math.degrees(float(np.abs(pl[:, 1]).max())):.2f} deg",
+                    {"x_max_abs_error_m": err_x, "out_of_plane_max": float(out_of_plane),
+                     "final_mujoco": mj[-1].tolist(), "final_planar": pl[-1].tolist(),
+                     "J_w_planar": pp["J_w"], "torques": tau.tolist()}),
+        CheckResult("planar model (K.46)-(K.51) = MuJoCo ideal: the same run, ball position x", err_x, 1e-6, "m",
+                    "as for the pitch"),
+        CheckResult("(S.10) c_q: MuJoCo (xdd / q2 at constant tilt, from its linearization) = 2 x planar K2 formula",
+                    abs(cq_mj - cq_planar) / cq_planar, 2e-4, "relative",
+                    "eliminating the torque that holds qdd2 = 0 from MuJoCo's FD linearization at upright "
+                    "(J_b and J_w drop out); the contact's relative 4e-5 remains",
+                    {"c_q_mujoco": cq_mj, "c_q_planar_2x": cq_planar, "planar_per_rad": cq_planar / 2.0}),
+        CheckResult("(S.10) c_q: MuJoCo = 14.53 as printed", abs(cq_mj - 14.53), 0.005, "m/s^2",
+                    "printed to two decimals: half a unit", {"c_q_mujoco": cq_mj}),
     ]
