@@ -79,3 +79,26 @@ def test_velocity_lqr_keeps_station_after_a_push():
     assert not traj.diverged
     assert 0.05 < offset.max() < 0.3
     assert offset[traj.t >= 6.0].max() < 5e-3
+
+
+def test_velocity_lqr_follows_a_velocity_reference():
+    """Ch. 14: a 0.2 m/s forward command (heading frame, App. R) from rest on the ideal MuJoCo model: the ball
+    reaches it (the step is not filtered, so it first backs off: non-minimum phase) and holds it."""
+    from controllers.kugle.lqr import VelocityLQR
+    from cubli_mj.robots.kugle import builder
+    from cubli_mj.robots.kugle.analytic import KugleAnalytic
+    from cubli_mj.robots.kugle.plant import KuglePlant
+    from cubli_mj.robots.kugle.robot import OnThesisState
+
+    robot = get_robot("kugle")
+    params = robot.load_params()
+    plant = KuglePlant.from_params(params)
+    controller = OnThesisState(VelocityLQR(plant, velocity_reference=(0.2, 0.0), rate_hz=params.controller.rate_hz))
+    sim = robot.make_simulation(params, controller)
+    sim.set_state(*builder.mujoco_state(plant, KugleAnalytic.state()))
+    traj = sim.run(8.0)
+    v = traj.qvel[:, :2]
+    assert not traj.diverged
+    assert v[:, 0].min() < -0.02  # the non-minimum-phase start
+    late = traj.t > 6.0
+    assert np.abs(v[late, 0] - 0.2).max() < 5e-3 and np.abs(v[late, 1]).max() < 5e-3
