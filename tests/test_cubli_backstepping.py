@@ -1,0 +1,116 @@
+"""The ETH momentum-form model (seed 001 (9)/(46)) against Bobrow's exact model and MuJoCo, and the backstepping
+controller (47)-(48) on the MuJoCo plant in the seed's scenarios 4.5.1 and 4.5.3 (issue 5, item 2)."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from controllers.cubli.backstepping import Backstepping
+from cubli_mj.robots.cubli import builder, scenarios
+from cubli_mj.robots.cubli.analytic import CubliAnalytic
+from cubli_mj.robots.cubli.eth_model import CubliETH
+from cubli_mj.robots.cubli.plant import CubliPlant
+from cubli_mj.robots.cubli.robot import ROBOT
+
+#: 4.5.1: "(pi/2, pi/2, 0)" are the angles between the body axes and the upward vertical -g, with the body frame
+#: aligned to the inertial frame and g_0 = (0, 0, -9.81): the cube lying on its face, our identity quaternion,
+#: 54.7 deg from upright, at rest (p_wh = p_ww = 0).
+Q_451 = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+def _random_states(n, seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        yield q, rng.normal(scale=3.0, size=3), rng.uniform(-700, 700, size=3), rng.uniform(-0.5, 0.5, size=3)
+
+
+@pytest.fixture(scope="module")
+def frictionless(cubli_params):
+    return cubli_params.with_overrides({"friction.enabled": False})
+
+
+def test_eth_model_equals_bobrow_exact_and_mujoco(frictionless):
+    plant = CubliPlant.from_params(frictionless)
+    eth, exact = CubliETH(plant), CubliAnalytic(plant, "exact")
+    model = builder.compile_model(frictionless)
+    data = mujoco.MjData(model)
+    worst_exact = worst_mj = 0.0
+    for q, w, ww, tau in _random_states(100, 2026):
+        a = np.concatenate(eth.accelerations(q, w, ww, tau))
+        b = np.concatenate(exact.accelerations(q, w, ww, tau))
+        data.qpos[:4], data.qpos[4:] = q, 0.0
+        data.qvel[:3], data.qvel[3:] = w, ww
+        data.ctrl[:] = tau
+        mujoco.mj_forward(model, data)
+        scale = np.max(np.abs(b))
+        worst_exact = max(worst_exact, float(np.max(np.abs(a - b)) / scale))
+        worst_mj = max(worst_mj, float(np.max(np.abs(a - data.qacc)) / scale))
+        # round trip of the conversions
+        x = eth.from_bobrow(q, w, ww)
+        w2, ww2 = eth.to_bobrow(x)
+        assert np.allclose(w2, w, rtol=0, atol=1e-9) and np.allclose(ww2, ww, rtol=0, atol=1e-9)
+        assert np.allclose(eth.gravity_body(eth.tilt_quaternion(x)), x[:3], atol=1e-12)
+    assert worst_exact < 1e-12  # measured ~2e-16
+    assert worst_mj < 1e-10  # measured ~7e-15
+
+
+def test_eth_model_conserves_vertical_momentum_and_gravity_norm(frictionless):
+    eth = CubliETH(CubliPlant.from_params(frictionless))
+    x0 = eth.from_bobrow(scenarios.q_tilted(0.3), [1.0, -2.0, 0.5], [100.0, -50.0, 20.0])
+    xs = eth.simulate(x0, 1e-3, 1000, torque=lambda t, x: 0.1 * np.sin([t, 2 * t, 3 * t]))
+    pv = [eth.conserved_vertical_momentum(x) for x in xs]
+    assert max(abs(v - pv[0]) for v in pv) < 1e-9 * max(1.0, abs(pv[0]))
+    assert np.allclose(np.linalg.norm(xs[:, :3], axis=1), eth.g, rtol=1e-7)  # RK4 drift ~2e-9
+
+
+def test_backstepping_torque_sign_and_equilibrium(cubli_params):
+    c = Backstepping(CubliPlant.from_params(cubli_params))
+    assert c.gains.as_dict() == {"alpha": 15.0, "beta": 18.0, "gamma": 12.0, "delta": 1e-4}
+    qpos = np.concatenate([scenarios.q_upright(), np.zeros(3)])
+    assert np.allclose(c(0.0, qpos, np.zeros(6)), 0.0, atol=1e-12)
+
+
+def _run(params, qvel, seconds):
+    plant = CubliPlant.from_params(params)
+    sim = ROBOT.make_simulation(params, Backstepping(plant))
+    sim.set_state(np.concatenate([Q_451, np.zeros(3)]), qvel)
+    traj = sim.run(seconds)
+    tilt = np.degrees([scenarios.tilt_of(q) for q in traj.qpos[:, :4]])
+    eth = CubliETH(plant)
+    G = np.array([eth.gravity_body(q) for q in traj.qpos[:, :4]])
+    err = np.linalg.norm(G + eth.g * scenarios.DIAGONAL, axis=1)  # distance of g from its upright value
+    above = np.nonzero(err > 0.02 * err[0])[0]
+    settle = 0.0 if len(above) == 0 else float(traj.t[above[-1]])  # 2 % band of the g vector
+    return traj, tilt, settle
+
+
+def test_scenario_451_needs_more_than_the_motor_limit(cubli_params):
+    """From rest lying on a face (tilt 54.7 deg) gravity pulls with 0.73 N m > 0.5 N m: with the real motor
+    limit it falls; with 5 N m it balances (the law asks up to ~112 N m unsaturated)."""
+    p = cubli_params.with_overrides({"simulation.divergence_tilt_deg": 90.0})
+    traj, tilt, _ = _run(p, np.zeros(6), 1.0)
+    assert traj.diverged
+    p5 = p.with_overrides({"motor.torque_limit": 5.0})
+    traj, tilt, settle = _run(p5, np.zeros(6), 3.0)
+    assert not traj.diverged
+    assert tilt[0] == pytest.approx(54.7356, abs=1e-3)
+    assert tilt[-1] < 0.2
+    assert settle < 1.0
+
+
+def test_scenario_453_settles_in_under_a_second(cubli_params):
+    """4.5.3: 4.5.1 plus an initial vertex momentum p_wh = (0.1, 0, 0) kg m^2/s (wheels at rest in the inertial
+    sense, p_ww = 0); torque and wheel speed limits lifted. The seed reads ~0.7 s off its g plot; we measure the
+    2 % band of the g vector: ~0.32 s (the seed's plant constants are ETH's, not Bobrow's)."""
+    p = cubli_params.with_overrides({"simulation.divergence_tilt_deg": 90.0, "motor.torque_limit": 1e4,
+                                     "motor.no_load_speed": 1e6})
+    eth = CubliETH(CubliPlant.from_params(p))
+    w = eth.Theta_hat_inv @ np.array([0.1, 0.0, 0.0])
+    traj, tilt, settle = _run(p, np.concatenate([w, -w]), 2.0)
+    assert not traj.diverged
+    assert 0.2 < settle < 1.0
+    assert tilt[-1] < 0.2
