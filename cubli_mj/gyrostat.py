@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cubli_mj import quaternion as quat
+from cubli_mj.integrate import rk4_step
 
 WHEEL_EQUATIONS = ("exact", "absolute")
 
@@ -110,11 +111,7 @@ class Gyrostat:
         out[0] = x
         for k in range(steps):
             tau = np.zeros(3) if torque is None else np.asarray(torque(k * dt, x), dtype=float)
-            k1 = self.derivative(x, tau)
-            k2 = self.derivative(x + 0.5 * dt * k1, tau)
-            k3 = self.derivative(x + 0.5 * dt * k2, tau)
-            k4 = self.derivative(x + dt * k3, tau)
-            x = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            x = rk4_step(self.derivative, x, tau, dt)
             x[0:4] /= np.linalg.norm(x[0:4])
             out[k + 1] = x
         return out

@@ -30,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from cubli_mj import quaternion as quat
+from cubli_mj.integrate import rk4_step
 from cubli_mj.robots.cubli.plant import CubliPlant
 from cubli_mj.robots.cubli.scenarios import DIAGONAL
 
@@ -110,11 +111,7 @@ class CubliETH:
         out[0] = x
         for k in range(steps):
             T = np.zeros(3) if torque is None else np.asarray(torque(k * dt, x), dtype=float)
-            k1 = self.derivative(x, T)
-            k2 = self.derivative(x + 0.5 * dt * k1, T)
-            k3 = self.derivative(x + 0.5 * dt * k2, T)
-            k4 = self.derivative(x + dt * k3, T)
-            x = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            x = rk4_step(self.derivative, x, T, dt)
             out[k + 1] = x
         return out
 

@@ -43,6 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from cubli_mj import quaternion as quat
+from cubli_mj.integrate import rk4_step
 from cubli_mj.robots.kugle import model_generated as gen
 from cubli_mj.robots.kugle.plant import KuglePlant
 
@@ -179,11 +180,7 @@ class KugleAnalytic:
         out[0] = x
         for k in range(steps):
             tau = None if torque is None else np.asarray(torque(k * dt, x), dtype=float)
-            k1 = self.derivative(x, tau)
-            k2 = self.derivative(x + 0.5 * dt * k1, tau)
-            k3 = self.derivative(x + 0.5 * dt * k2, tau)
-            k4 = self.derivative(x + dt * k3, tau)
-            x = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            x = rk4_step(self.derivative, x, tau, dt)
             out[k + 1] = x
         return out
 

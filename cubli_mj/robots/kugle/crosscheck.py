@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 from cubli_mj import quaternion as quat
+from cubli_mj.integrate import rk4_step
 from cubli_mj.checks import CheckResult, match_poles
 from cubli_mj.params import Params
 from cubli_mj.robots.kugle import builder
@@ -582,11 +583,7 @@ def planar_simulate(pp: dict, z0, tau: float, dt: float, steps: int) -> np.ndarr
     z = np.array(z0, dtype=float)
     out[0] = z
     for k in range(steps):
-        k1 = planar_derivative(pp, z, tau)
-        k2 = planar_derivative(pp, z + 0.5 * dt * k1, tau)
-        k3 = planar_derivative(pp, z + 0.5 * dt * k2, tau)
-        k4 = planar_derivative(pp, z + dt * k3, tau)
-        z = z + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        z = rk4_step(lambda z_, u: planar_derivative(pp, z_, u), z, tau, dt)
         out[k + 1] = z
     return out
 

@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from cubli_mj import quaternion as quat
+from cubli_mj.integrate import rk4_step
 from cubli_mj.checks import CheckResult, match_poles
 from cubli_mj.linearize import controller_jacobian, linearize_at_rest
 from cubli_mj.mujoco_runs import simulate_open_loop, to_gyrostat_state
@@ -330,11 +331,7 @@ def simulate_paper(euler: EulerModel, x0_mj: np.ndarray, dt: float, steps: int, 
     out[0] = to_mj(s)
     for k in range(steps):
         u = -np.asarray(torque(k * dt, out[k]), dtype=float)
-        k1 = f(s, u)
-        k2 = f(s + 0.5 * dt * k1, u)
-        k3 = f(s + 0.5 * dt * k2, u)
-        k4 = f(s + dt * k3, u)
-        s = s + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        s = rk4_step(f, s, u, dt)
         out[k + 1] = to_mj(s)
     return out
 
