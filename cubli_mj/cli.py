@@ -15,8 +15,9 @@ from pathlib import Path
 
 from cubli_mj.fileio import atomic_path
 from cubli_mj.params import ParamError
+from cubli_mj.resources import model_file
 
-GENERATED = Path(__file__).resolve().parents[1] / "models" / "generated"
+GENERATED = model_file("generated")
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from controllers.cubli.backstepping import Backstepping
+from cubli_mj.controllers.cubli.backstepping import Backstepping
 from cubli_mj.robots.cubli import scenarios
 from cubli_mj.robots.cubli.eth_model import CubliETH
 from cubli_mj.robots.cubli.plant import CubliPlant

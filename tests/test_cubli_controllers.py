@@ -167,7 +167,7 @@ def test_nonlinear_tracks_a_rotating_reference(cubli_params):
     reference frame, rotated into the body frame by q_e (6.7)) is tracked at its rate with no tilt. With
     H_z = 0 the wheels must counter-spin, and the wheel-velocity term then holds a constant yaw lag phi with
     2 k_p tan(phi/2) = k_dw |omega_w| (u = 0 on the yaw axis)."""
-    from controllers.cubli.quaternion_regulator import QuaternionRegulator
+    from cubli_mj.controllers.cubli.quaternion_regulator import QuaternionRegulator
 
     rate = 0.5  # rad/s about the vertical (the body diagonal at upright)
     q_u = scenarios.q_upright()

@@ -15,9 +15,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from controllers.cubli.estimators import (DT, GYRO_BIAS_SECONDS, L_DS, L_DW, ComplementaryFilter,
+from cubli_mj.controllers.cubli.estimators import (DT, GYRO_BIAS_SECONDS, L_DS, L_DW, ComplementaryFilter,
                                           WheelObserver, wheel_friction)
-from controllers.cubli.imu_calibration import calibrate_accelerometer, symmetric_part_of_scale
+from cubli_mj.controllers.cubli.imu_calibration import calibrate_accelerometer, symmetric_part_of_scale
 from cubli_mj import quaternion as quat
 
 # firmware parameters.h lines 43-45, 54

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from controllers.cubli import references
+from cubli_mj.controllers.cubli import references
 from cubli_mj import quaternion as quat
 from cubli_mj.params import ParamError
 from cubli_mj.robots.cubli import plant, scenarios

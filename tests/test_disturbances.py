@@ -12,7 +12,7 @@ from cubli_mj.disturbances import Disturbances, MotorOffset, Push, SensorOffset,
 from cubli_mj.params import ParamError
 from cubli_mj.robots.cubli import scenarios
 from cubli_mj.robots.cubli.robot import ROBOT
-from controllers.zero import ZeroTorque
+from cubli_mj.controllers.zero import ZeroTorque
 
 
 class Recorder(ZeroTorque):

@@ -204,7 +204,7 @@ def test_accelerometer_calibration_recovers_F_a_and_b_a_from_simulated_static_po
     """(7.24)-(7.26): twelve static poses of the simulated IMU (errors: scale +2/-1.5/+3 %, a 1 deg misalignment,
     a bias of 0.08/-0.15/0.30 m/s^2, the default noise), 1000 readings each. The fit recovers the symmetric
     F_a (the identifiable part, see the calibration's docstring) to 1e-3 and b_a to 5e-3 m/s^2."""
-    from controllers.cubli.imu_calibration import calibrate_accelerometer, symmetric_part_of_scale
+    from cubli_mj.controllers.cubli.imu_calibration import calibrate_accelerometer, symmetric_part_of_scale
 
     errors = AxisErrors(0.02, (0.08, -0.15, 0.30), (0.02, -0.015, 0.03), (0.0, math.radians(1.0), 0.0))
     imu = ImuSpec("cubli", (0.075, 0.075, 0.075), 119.0, AxisErrors(), errors)

@@ -18,8 +18,8 @@ import math
 import numpy as np
 import pytest
 
-from controllers.kugle import lqr
-from controllers.kugle.smc import euler_from_quaternion, quaternion_from_euler
+from cubli_mj.controllers.kugle import lqr
+from cubli_mj.controllers.kugle.smc import euler_from_quaternion, quaternion_from_euler
 from cubli_mj.robots.kugle import plant
 from cubli_mj.robots.kugle.analytic import KugleAnalytic
 from cubli_mj.robots.kugle.plant import KuglePlant

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from controllers.kugle.smc import euler_from_quaternion
+from cubli_mj.controllers.kugle.smc import euler_from_quaternion
 from cubli_mj.robots import get_robot
 from cubli_mj.robots.kugle.robot import body_quaternion
 
@@ -59,7 +59,7 @@ def _run(controller, x0, seconds):
 def test_balance_lqr_on_the_ideal_model():
     """App. P's LQR from (5, -5, 5) deg at 200 Hz: roll and pitch within 0.1 deg after about 0.65 s (as on the
     analytic model, tests/test_kugle_lqr.py), the ball rolling away as for the SMC."""
-    from controllers.kugle.smc import quaternion_from_euler
+    from cubli_mj.controllers.kugle.smc import quaternion_from_euler
     from cubli_mj.robots.kugle.analytic import KugleAnalytic
 
     a = math.radians(5.0)
@@ -84,7 +84,7 @@ def test_velocity_lqr_keeps_station_after_a_push():
 def test_velocity_lqr_follows_a_velocity_reference():
     """Ch. 14: a 0.2 m/s forward command (heading frame, App. R) from rest on the ideal MuJoCo model: the ball
     reaches it (the step is not filtered, so it first backs off: non-minimum phase) and holds it."""
-    from controllers.kugle.lqr import VelocityLQR
+    from cubli_mj.controllers.kugle.lqr import VelocityLQR
     from cubli_mj.robots.kugle import builder
     from cubli_mj.robots.kugle.analytic import KugleAnalytic
     from cubli_mj.robots.kugle.plant import KuglePlant

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from controllers.kugle.smc import ConstantReference, SlidingModeController, euler_from_quaternion, \
+from cubli_mj.controllers.kugle.smc import ConstantReference, SlidingModeController, euler_from_quaternion, \
     quaternion_from_euler
 from cubli_mj import quaternion as quat
 from cubli_mj.robots import get_robot

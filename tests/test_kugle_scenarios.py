@@ -42,7 +42,7 @@ import math
 import numpy as np
 import pytest
 
-from controllers.kugle.smc import SlidingModeController
+from cubli_mj.controllers.kugle.smc import SlidingModeController
 from cubli_mj.robots import get_robot
 from cubli_mj.robots.kugle.experiments import (DRIFT_DURATION, DRIFT_FIT, SINE_DURATION, TRANSIENT, changed_plant,
                                                measured_com, off_axis, offset_angles, predicted_drift, roll_error,

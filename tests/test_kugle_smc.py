@@ -24,8 +24,8 @@ import math
 import numpy as np
 import pytest
 
-from controllers.kugle import smc
-from controllers.kugle.smc import (AGGRESSIVE, NON_AGGRESSIVE, ConstantReference, SineReference,
+from cubli_mj.controllers.kugle import smc
+from cubli_mj.controllers.kugle.smc import (AGGRESSIVE, NON_AGGRESSIVE, ConstantReference, SineReference,
                                    SlidingModeController, euler_from_quaternion, quaternion_from_euler)
 from cubli_mj import quaternion as quat
 from cubli_mj.robots.kugle import plant

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from controllers.pendulum6dof import lqr
+from cubli_mj.controllers.pendulum6dof import lqr
 from cubli_mj.robots.pendulum6dof import experiments as pe
 from cubli_mj.robots.pendulum6dof import scenarios
 from cubli_mj.robots.pendulum6dof.lqr_report import channel_k_dot, lqr_report

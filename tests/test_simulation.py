@@ -102,7 +102,7 @@ def test_wheels_cannot_be_driven_past_the_no_load_speed(cubli, cubli_params):
 
 def test_wheel_drag_is_applied_inside_the_step(cubli, cubli_params):
     """(4.123)'s drag c_d w|w| slows a free wheel, with friction on and gravity off, as integrated exactly."""
-    from controllers.zero import ZeroTorque
+    from cubli_mj.controllers.zero import ZeroTorque
 
     p = cubli_params.with_overrides({"environment.gravity": 0.0, "friction.coulomb": 0.0, "friction.viscous": 0.0})
     sim = cubli.make_simulation(p, ZeroTorque(3))

@@ -7,7 +7,7 @@ import math
 
 from cubli_mj.robots.cubli.plant import CubliPlant
 
-from controllers.cubli.gains import Gains
+from cubli_mj.controllers.cubli.gains import Gains
 
 
 class LinearRegulator:

@@ -10,7 +10,7 @@ import math
 
 from cubli_mj.robots.cubli.plant import CubliPlant
 
-from controllers.cubli.gains import Gains
+from cubli_mj.controllers.cubli.gains import Gains
 
 WHEEL_FEEDBACK = ("none", "velocity", "angle")
 

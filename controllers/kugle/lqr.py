@@ -56,8 +56,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controllers.kugle.smc import ConstantReference, SlidingModeController
-from controllers.linear_quadratic import lqr_gain
+from cubli_mj.controllers.kugle.smc import ConstantReference, SlidingModeController
+from cubli_mj.controllers.linear_quadratic import lqr_gain
 from cubli_mj.robots.kugle.analytic import KugleAnalytic, phi
 from cubli_mj.robots.kugle.plant import KuglePlant
 

@@ -63,7 +63,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.linear_quadratic import lqr_gain
+from cubli_mj.controllers.linear_quadratic import lqr_gain
 from cubli_mj.params import ParamError
 from cubli_mj.robots.pendulum6dof.analytic import EulerModel
 from cubli_mj.robots.pendulum6dof.plant import PendulumPlant

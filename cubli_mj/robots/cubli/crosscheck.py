@@ -380,7 +380,7 @@ def check_open_loop_trajectory(params: Params) -> list[CheckResult]:
 
 def closed_loop_poles(params: Params, controller_name: str):
     """Eigenvalues of MuJoCo's A + B K at q_u for a controller (friction off), and its designed tilt poles."""
-    from controllers.cubli.gains import designed_tilt_poles
+    from cubli_mj.controllers.cubli.gains import designed_tilt_poles
     from cubli_mj.robots.cubli.robot import CONTROLLER_WHEEL_FEEDBACK, ROBOT
 
     p = frictionless(params)

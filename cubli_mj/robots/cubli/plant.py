@@ -11,9 +11,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from cubli_mj.sensors import SENSORS_SECTION
+from cubli_mj.resources import model_file
 from cubli_mj.params import SIMULATION_SECTION, Field, ParamError, Params, Vector3Field, load_params
 
-DEFAULT_PARAMS = Path(__file__).resolve().parents[3] / "models" / "cubli.toml"
+DEFAULT_PARAMS = model_file("cubli.toml")
 
 
 #: ``[controller] reference`` values whose q_r moves with time (controllers/cubli/references.py)

@@ -32,8 +32,8 @@ CONTROLLERS = ("nonlinear", "nonlinear-angle", "nonlinear-attitude", "linear", "
 def make_reference(params: Params):
     """The reference object ``ref(t) -> (q_r, omega_r, omega_r_dot)`` of ``[controller] reference``: q_u (4.135),
     q_ne (4.139), or the firmware's time-varying yaw references about q_u (``controllers/cubli/references.py``)."""
-    from controllers.cubli.quaternion_regulator import ConstantAttitude
-    from controllers.cubli import references
+    from cubli_mj.controllers.cubli.quaternion_regulator import ConstantAttitude
+    from cubli_mj.controllers.cubli import references
 
     c = params.controller
     if c.reference == "min_jerk_yaw":
@@ -67,7 +67,7 @@ def require_nominal_com(params: Params, what: str) -> None:
 
 def make_gains(params: Params, wheel_feedback: str):
     """Gains of (6.27)/(6.36)/(6.43) under ``[controller] gain_model`` with omega_n = ratio * omega_n0."""
-    from controllers.cubli.gains import PlantConstants, attitude_gains, wheel_angle_gains, wheel_velocity_gains
+    from cubli_mj.controllers.cubli.gains import PlantConstants, attitude_gains, wheel_angle_gains, wheel_velocity_gains
 
     c = params.controller
     plant = CubliPlant.from_params(params)
@@ -131,16 +131,16 @@ class CubliSpec(RobotSpec):
     default_duration_s = 5.0
 
     def make_controller(self, name: str, params: Params):
-        from controllers.cubli.linear import LinearRegulator
-        from controllers.cubli.quaternion_regulator import QuaternionRegulator
-        from controllers.zero import ZeroTorque
+        from cubli_mj.controllers.cubli.linear import LinearRegulator
+        from cubli_mj.controllers.cubli.quaternion_regulator import QuaternionRegulator
+        from cubli_mj.controllers.zero import ZeroTorque
 
         self.check_controller(name)
         if name == "none":
             return ZeroTorque(3)
         plant = CubliPlant.from_params(params)
         if name == "backstepping":
-            from controllers.cubli.backstepping import Backstepping, BacksteppingGains
+            from cubli_mj.controllers.cubli.backstepping import Backstepping, BacksteppingGains
 
             c = params.controller
             if c.reference != "q_u":
@@ -192,7 +192,7 @@ class CubliSpec(RobotSpec):
     def make_estimator(self, name: str, params: Params):
         """``complementary``: Bobrow's complementary filter (7.18)-(7.29) on the IMU and the wheel observer (7.8)
         on the hall speeds, at the control rate (controllers/cubli/estimators.py)."""
-        from controllers.cubli.estimators import FirmwareEstimator
+        from cubli_mj.controllers.cubli.estimators import FirmwareEstimator
 
         self.check_estimator(name)
         e, dt = params.estimator, 1.0 / params.controller.rate_hz
@@ -212,7 +212,7 @@ class CubliSpec(RobotSpec):
         return crosscheck.linearization_report(params)
 
     def summary_details(self, params: Params, trajectory) -> dict:
-        from controllers.cubli.gains import PlantConstants
+        from cubli_mj.controllers.cubli.gains import PlantConstants
 
         c = params.controller
         consts = PlantConstants.of(CubliPlant.from_params(params), c.gain_model)

@@ -30,7 +30,7 @@ def tilt_quaternion(up_body, heading: float) -> np.ndarray:
     u = np.asarray(up_body, float) / np.linalg.norm(up_body)
     tilt = np.array([1.0 + u[2], u[1], -u[0], 0.0])  # the shortest rotation carrying u onto world z
     tilt /= np.linalg.norm(tilt)
-    from controllers.kugle.qekf import heading as heading_of
+    from cubli_mj.controllers.kugle.qekf import heading as heading_of
 
     yaw = heading - heading_of(tilt)
     return quat.multiply(np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]), tilt)
@@ -40,8 +40,8 @@ class KugleEstimator:
     """``qekf`` or ``qekf+vekf`` (see the module docstring) as the simulation's estimator."""
 
     def __init__(self, name: str, plant, dt: float, calibration_samples: int, counts_per_rev: float):
-        from controllers.kugle.qekf import QEKF
-        from controllers.kugle.vekf import VEKF
+        from cubli_mj.controllers.kugle.qekf import QEKF
+        from cubli_mj.controllers.kugle.vekf import VEKF
 
         self.name, self.plant, self.dt = name, plant, float(dt)
         self.calibration_samples = int(calibration_samples)
@@ -50,7 +50,7 @@ class KugleEstimator:
         self.vekf = VEKF.from_plant(plant, dt=self.dt) if name == "qekf+vekf" else None
 
     def reset(self, held_reading, qpos0) -> None:
-        from controllers.kugle.qekf import heading
+        from cubli_mj.controllers.kugle.qekf import heading
         from cubli_mj.robots.kugle.robot import body_quaternion
 
         readings = [held_reading() for _ in range(self.calibration_samples)]

@@ -25,9 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.kugle.lqr import BalanceLQR
-from controllers.kugle.references import ChirpReference
-from controllers.kugle.smc import (ConstantReference, SineReference, SlidingModeController, euler_from_quaternion,
+from cubli_mj.controllers.kugle.lqr import BalanceLQR
+from cubli_mj.controllers.kugle.references import ChirpReference
+from cubli_mj.controllers.kugle.smc import (ConstantReference, SineReference, SlidingModeController, euler_from_quaternion,
                                    quaternion_from_euler)
 from cubli_mj import experiments as ex
 from cubli_mj.disturbances import Disturbances, Push

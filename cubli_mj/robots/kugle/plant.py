@@ -54,9 +54,10 @@ from pathlib import Path
 import numpy as np
 
 from cubli_mj.sensors import SENSORS_SECTION
+from cubli_mj.resources import model_file
 from cubli_mj.params import SIMULATION_SECTION, Field, ParamError, Params, load_params
 
-DEFAULT_PARAMS = Path(__file__).resolve().parents[3] / "models" / "kugle.toml"
+DEFAULT_PARAMS = model_file("kugle.toml")
 
 SCHEMA = {
     "ball": {

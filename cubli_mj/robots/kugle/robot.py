@@ -103,9 +103,9 @@ class KugleSpec(RobotSpec):
         return builder.model_from_path(path)
 
     def make_controller(self, name: str, params: Params):
-        from controllers.kugle.lqr import BalanceLQR, VelocityLQR
-        from controllers.kugle.smc import ConstantReference, SlidingModeController
-        from controllers.zero import ZeroTorque
+        from cubli_mj.controllers.kugle.lqr import BalanceLQR, VelocityLQR
+        from cubli_mj.controllers.kugle.smc import ConstantReference, SlidingModeController
+        from cubli_mj.controllers.zero import ZeroTorque
 
         self.check_controller(name)
         if name == "none":
@@ -125,7 +125,7 @@ class KugleSpec(RobotSpec):
 
     def initial_state(self, params: Params, tilt_deg: float, rng: np.random.Generator):
         """At rest with (roll, pitch, yaw) = (DEG, -DEG, DEG) as in Ch. 10; deterministic."""
-        from controllers.kugle.smc import quaternion_from_euler
+        from cubli_mj.controllers.kugle.smc import quaternion_from_euler
         from cubli_mj.robots.kugle import builder
         from cubli_mj.robots.kugle.analytic import KugleAnalytic
 
@@ -201,7 +201,7 @@ class KugleSpec(RobotSpec):
         return crosscheck.linearization_report(params)
 
     def summary_details(self, params: Params, trajectory) -> dict:
-        from controllers.kugle.smc import euler_from_quaternion
+        from cubli_mj.controllers.kugle.smc import euler_from_quaternion
 
         rpy = np.degrees(euler_from_quaternion(body_quaternion(trajectory.qpos[-1])))
         return {"final_roll_pitch_yaw_deg": [float(v) for v in rpy],
@@ -209,7 +209,7 @@ class KugleSpec(RobotSpec):
                 "smc_surface": params.controller.smc_surface, "smc_gains": params.controller.smc_gains}
 
     def log_series(self, params: Params, trajectory) -> dict:
-        from controllers.kugle.smc import euler_from_quaternion
+        from cubli_mj.controllers.kugle.smc import euler_from_quaternion
 
         rpy = np.degrees([euler_from_quaternion(body_quaternion(q)) for q in trajectory.qpos])
         tilt = np.degrees([body_tilt(q) for q in trajectory.qpos])

@@ -440,7 +440,7 @@ def check_open_loop_trajectory(params: Params) -> list[CheckResult]:
 def check_closed_loop(params: Params) -> list[CheckResult]:
     """MuJoCo linearized with each LQR controller in the loop (A + B K, finite differences of both) against the
     closed-loop poles the design places on the paper's (9)."""
-    from controllers.pendulum6dof.lqr import design
+    from cubli_mj.controllers.pendulum6dof.lqr import design
     from cubli_mj.robots.pendulum6dof.robot import ROBOT
 
     model = builder.compile_model(params)

@@ -78,7 +78,7 @@ def trajectory(params, controller: str, duration: float, tilt_deg: float = START
 
 
 def design(params):
-    from controllers.pendulum6dof import lqr
+    from cubli_mj.controllers.pendulum6dof import lqr
 
     return lqr.design(params)
 
@@ -266,7 +266,7 @@ def fig8() -> ex.Outcome:
     k = gains.channels[0].k
     phi_ss = fig8_steady_state(k, mgz, delta)
     # the same balance with (20)'s printed k_phi, and the spread its printed precision gives
-    from controllers.pendulum6dof.lqr import PAPER_K, PAPER_K_PRECISION
+    from cubli_mj.controllers.pendulum6dof.lqr import PAPER_K, PAPER_K_PRECISION
 
     k20 = -PAPER_K[0, 0]
     phi_20 = fig8_steady_state(k20, mgz, delta)
@@ -348,7 +348,7 @@ def fig8() -> ex.Outcome:
 def printed_bound_controller(params, fraction: float = 0.5):
     """lqr-exact-wheels with k_w = ``fraction`` x the bound (24) as printed (with (22)'s positive gains), on
     phi and theta (docs/errata.md P6: 2.72 x the derived bound)."""
-    from controllers.pendulum6dof import lqr
+    from cubli_mj.controllers.pendulum6dof import lqr
 
     model = lqr.euler_model(params)
     gains = lqr.design(params, model)

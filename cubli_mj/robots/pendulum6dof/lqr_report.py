@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 
-from controllers.linear_quadratic import lqr_gain
+from cubli_mj.controllers.linear_quadratic import lqr_gain
 
-from controllers.pendulum6dof import lqr
+from cubli_mj.controllers.pendulum6dof import lqr
 from cubli_mj.params import Params
 from cubli_mj.robots.pendulum6dof.plant import PendulumPlant
 

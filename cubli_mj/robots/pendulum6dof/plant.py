@@ -14,9 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
+from cubli_mj.resources import model_file
 from cubli_mj.params import SIMULATION_SECTION, Field, ParamError, Params, load_params
 
-DEFAULT_PARAMS = Path(__file__).resolve().parents[3] / "models" / "pendulum6dof.toml"
+DEFAULT_PARAMS = model_file("pendulum6dof.toml")
 
 SCHEMA = {
     "pendulum": {

@@ -37,8 +37,8 @@ class PendulumSpec(RobotSpec):
     default_tilt_deg = 5.0  # Fig. 7: phi = theta = psi = 5 deg
 
     def make_controller(self, name: str, params: Params):
-        from controllers.pendulum6dof.lqr import make_controller
-        from controllers.zero import ZeroTorque
+        from cubli_mj.controllers.pendulum6dof.lqr import make_controller
+        from cubli_mj.controllers.zero import ZeroTorque
 
         self.check_controller(name)
         if name == "none":
