@@ -10,5 +10,5 @@ class ZeroTorque:
     def reset(self) -> None:
         pass
 
-    def __call__(self, t, qpos, qvel):
+    def __call__(self, t, *state):  # any state layout: (qpos, qvel), or a robot's model state
         return self._out

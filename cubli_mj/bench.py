@@ -12,16 +12,18 @@ import platform
 import time
 
 import mujoco
-import numpy as np
 
 TARGET_OVERHEAD = 1.3
 TARGET_REALTIME = 150.0
 
 
-def run(robot, params, controller_name: str, duration: float, repeats: int) -> dict:
-    controller = robot.make_controller(controller_name, params)
-    sim = robot.make_simulation(params, controller)
-    qpos, qvel = robot.initial_state(params, robot.default_tilt_deg, np.random.default_rng(0))
+def run(robot: str, params, controller_name: str, duration: float, repeats: int) -> dict:
+    """Time ``repeats`` runs of ``duration`` s of ``controller_name`` on ``robot`` (through :func:`cubli_mj.make`,
+    from the controller's default start) against bare ``mj_step`` on the same model from the same state."""
+    from cubli_mj.sim import make
+
+    sim = make(robot, controller=controller_name, params=params)
+    qpos, qvel = sim.initial_state()
     model = sim.model
     steps = int(round(duration / model.opt.timestep))
     bare, bare_loop, controlled = [], [], []
@@ -37,15 +39,14 @@ def run(robot, params, controller_name: str, duration: float, repeats: int) -> d
         for _ in range(steps):
             mujoco.mj_step(model, data)
         bare_loop.append(time.perf_counter() - t0)
-        sim.set_state(qpos, qvel)
-        traj = sim.run(duration)
-        if traj.diverged:
-            return {"diverged": True, "divergence_reason": traj.divergence_reason}
-        controlled.append(traj.wall_time_s)
+        run = sim.run(duration, state=(qpos, qvel))
+        if run.diverged:
+            return {"diverged": True, "divergence_reason": run.summary["divergence_reason"]}
+        controlled.append(run.summary["wall_time_s"])
     best_bare, best_loop, best_ctl = min(bare), min(bare_loop), min(controlled)
     return {
         "diverged": False,
-        "robot": robot.name, "controller": controller_name, "duration_s": duration, "repeats": repeats,
+        "robot": robot, "controller": controller_name, "duration_s": duration, "repeats": repeats,
         "timestep_s": model.opt.timestep, "integrator": params.simulation.integrator,
         "control_rate_hz": params.controller.rate_hz, "record_rate_hz": params.simulation.record_rate_hz,
         "bare_mj_step_s": best_bare, "bare_python_loop_s": best_loop, "controlled_s": best_ctl,

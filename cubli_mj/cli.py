@@ -35,6 +35,12 @@ def _robot_names() -> list[str]:
     return list(ROBOTS)
 
 
+def _specs():
+    from cubli_mj.robots import ROBOTS, get_robot
+
+    return [get_robot(name) for name in ROBOTS]
+
+
 def _seed(text: str) -> int:
     value = int(text)
     if value < 0:
@@ -43,9 +49,23 @@ def _seed(text: str) -> int:
 
 
 def _controller_help() -> str:
-    from cubli_mj.robots import ROBOTS, get_robot
+    return "; ".join(f"{r.name}: {', '.join(r.controllers)}" for r in _specs())
 
-    return "; ".join(f"{name}: {', '.join(get_robot(name).controllers)}" for name in ROBOTS)
+
+def _tilt_help() -> str:
+    parts = []
+    for r in _specs():
+        starts = "".join(f", {c} {t:g}" for c, t in r.controller_start_tilt_deg.items())
+        parts.append(f"{r.name}: {r.tilt_meaning}, default {r.default_tilt_deg:g}{starts}")
+    return "; ".join(parts)
+
+
+def _estimator_help() -> str:
+    return "; ".join(f"{r.name}: {', '.join(r.estimators)}" for r in _specs() if r.estimators)
+
+
+def _duration_help() -> str:
+    return ", ".join(f"{r.name} {r.default_duration_s:g} s" for r in _specs())
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -55,17 +75,18 @@ def _build_parser() -> argparse.ArgumentParser:
                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     robots = ", ".join(_robot_names())
+    p.description += " Robots: " + "; ".join(f"{r.name}, {r.title}" for r in _specs()) + "."
 
     s = sub.add_parser("simulate", help="run a controlled simulation and write summary.json, trajectory.npz, run.rrd",
                        description="Run ROBOT under a controller from a tilted start. Writes DIR/summary.json, "
                                    "DIR/trajectory.npz and DIR/run.rrd (a rerun log; open it with `rerun DIR/run.rrd`).")
     s.add_argument("robot", help=f"robot name ({robots})")
     s.add_argument("--controller", help="control law (default: the robot's first); " + _controller_help())
-    s.add_argument("--duration", type=float, metavar="S", help="simulated time [s] (default: the robot's, 5 s for "
-                                                                 "the cubli)")
+    s.add_argument("--duration", type=float, metavar="S",
+                   help=f"simulated time [s] (default the robot's: {_duration_help()})")
     s.add_argument("--tilt", type=float, metavar="DEG",
-                   help="initial tilt [deg] (default: the robot's). cubli: from upright about the horizontal axis "
-                        "e_u of (4.139), default 10; pendulum6dof: phi = theta = psi = DEG as in Fig. 7, default 5")
+                   help=f"initial tilt [deg] (default: the robot's, or the controller's where it needs a smaller "
+                        f"start). {_tilt_help()}")
     s.add_argument("--seed", type=_seed, default=0, metavar="N",
                    help="seed of the run's random generator (noise, disturbances); same seed, same run (default 0)")
     s.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
@@ -74,7 +95,7 @@ def _build_parser() -> argparse.ArgumentParser:
                         "(repeatable; keys are section.key of the parameter file, units as there)")
     s.add_argument("--estimator", default="none", metavar="NAME",
                    help="the controller acts on this estimator's state from the robot's sensors instead of the true "
-                        "state (cubli: complementary; kugle: qekf, qekf+vekf; default none); the logs show both")
+                        f"state ({_estimator_help()}; default none); the logs show both")
     s.add_argument("--push", action="append", default=[], metavar="T:DUR:TX,TY,TZ",
                    help="a torque push on the robot's body: from T for DUR seconds, (TX, TY, TZ) N m about the "
                         "world axes (repeatable), e.g. --push 4.7:0.05:0.6,-0.6,0")
@@ -82,8 +103,8 @@ def _build_parser() -> argparse.ArgumentParser:
                    help="torques [N m] added to the controller's request of each motor, for ever or from T for "
                         "DUR seconds (repeatable), e.g. --motor-offset 0.2,0.2,0@1:0.2 (Bobrow 9.4)")
     s.add_argument("--sensor-offset", metavar="RX,RY,RZ[:BX,BY,BZ]",
-                   help="a misaligned attitude sensor (cubli, pendulum6dof): body-frame rotation vector [deg] "
-                        "of the measured attitude, and optionally a rate bias [deg/s]")
+                   help=f"a misaligned attitude sensor ({', '.join(r.name for r in _specs() if r.attitude_is_pivot_ball)}): "
+                        "body-frame rotation vector [deg] of the measured attitude, and optionally a rate bias [deg/s]")
     s.add_argument("--out", type=Path, metavar="DIR", help="output directory (default runs/<robot>-<controller>)")
     s.add_argument("--no-rerun", action="store_true", help="do not write run.rrd")
     s.add_argument("--no-plot", action="store_true", help="do not write plots.png (tilt, attitude error, rates, "
@@ -145,11 +166,11 @@ def _build_parser() -> argparse.ArgumentParser:
 
 
 def _load(args):
+    from cubli_mj.api import load_params
     from cubli_mj.robots import get_robot
 
     robot = get_robot(args.robot)
-    params = robot.load_params(getattr(args, "params", None), args.set)
-    return robot, params
+    return robot, load_params(args.robot, getattr(args, "params", None), args.set)
 
 
 def _print_summary(s: dict, out: Path | None, written: list[str]) -> None:
@@ -189,27 +210,28 @@ def _disturbances(args):
 
 
 def cmd_simulate(args) -> int:
-    from cubli_mj import run
+    from cubli_mj.sim import make
 
     robot, params = _load(args)
     controller = args.controller or robot.controllers[0]
     robot.check_controller(controller)
     if args.estimator != "none":
         robot.check_estimator(args.estimator)
-    duration = robot.default_duration_s if args.duration is None else args.duration
-    tilt = robot.default_tilt_deg if args.tilt is None else args.tilt
+    disturbances = _disturbances(args)
     out = args.out if args.out is not None else Path("runs") / f"{robot.name}-{controller}"
     if out.exists() and not out.is_dir():
         raise ParamError(f"--out {out}: exists and is not a directory")
+    sim = make(robot.name, controller=controller, estimator=args.estimator, params=params)
+    sim.overrides = tuple(args.set)
+    sim.initial_state(args.tilt)  # a bad --tilt fails before any directory is made
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ParamError(f"--out {out}: cannot create the directory ({exc.strerror or exc})") from None
-    result = run.simulate(robot, params, controller, duration, tilt, args.seed, args.set, out,
-                          rerun=not args.no_rerun, plot=not args.no_plot, progress=True,
-                          disturbances=_disturbances(args), estimator=args.estimator)
-    _print_summary(result.summary, out, result.written)
-    return EXIT_FAILED if result.summary["diverged"] else EXIT_OK
+    run = sim.run(args.duration, tilt_deg=args.tilt, seed=args.seed, disturbances=disturbances, progress=True)
+    written = run.save(out, rerun=not args.no_rerun, plot=not args.no_plot)
+    _print_summary(run.summary, out, written)
+    return EXIT_FAILED if run.summary["diverged"] else EXIT_OK
 
 
 def cmd_build(args) -> int:
@@ -246,8 +268,9 @@ def cmd_build(args) -> int:
 
 
 def cmd_linearize(args) -> int:
-    robot, params = _load(args)
-    report = robot.linearize(params)
+    from cubli_mj.api import linearize
+
+    report = linearize(args.robot, args.params, args.set)
     if args.json:
         print(json.dumps(report["json"], indent=2))
     else:
@@ -258,10 +281,11 @@ def cmd_linearize(args) -> int:
 def cmd_crosscheck(args) -> int:
     from cubli_mj.checks import format_table
 
-    robot, params = _load(args)
-    results = robot.crosscheck(params)
+    from cubli_mj.api import crosscheck
+
+    results = crosscheck(args.robot, args.params, args.set)
     if args.json:
-        print(json.dumps({"robot": robot.name, "passed": all(r.passed for r in results),
+        print(json.dumps({"robot": args.robot, "passed": all(r.passed for r in results),
                           "checks": [r.as_dict() for r in results]}, indent=2))
     else:
         print(format_table(results))
@@ -269,8 +293,9 @@ def cmd_crosscheck(args) -> int:
 
 
 def cmd_lqr(args) -> int:
-    robot, params = _load(args)
-    report = robot.lqr_report(params)
+    from cubli_mj.api import lqr_report
+
+    report = lqr_report(args.robot, args.params, args.set)
     print(json.dumps(report["json"], indent=2) if args.json else report["text"])
     return EXIT_OK
 
@@ -283,7 +308,7 @@ def cmd_bench(args) -> int:
         raise ParamError("bench: --duration must be > 0 s and --repeats >= 1")
     controller = args.controller or robot.controllers[0]
     robot.check_controller(controller)
-    report = bench.run(robot, params, controller, args.duration, args.repeats)
+    report = bench.run(robot.name, params, controller, args.duration, args.repeats)
     if report["diverged"]:
         sys.stderr.write(f"cubli-mj: bench run diverged ({report['divergence_reason']}): the timing would not be "
                          "of a full run; pick a controller that balances\n")

@@ -22,6 +22,7 @@ write, and no other file in the directory is touched.
 
 from __future__ import annotations
 
+import contextvars
 import importlib
 import json
 import re
@@ -167,43 +168,56 @@ class SimRun:
     logged: Any
 
 
+@dataclass(frozen=True)
+class Substitute:
+    """What :func:`run_experiment` puts in place of an experiment's own choices: a controller (a name, or an
+    object of the Controller protocol) for every simulation, and a base parameter set (a :class:`Params`, a
+    file path or a mapping) under the experiment's overrides. None keeps the experiment's."""
+
+    controller: Any = None
+    params: Any = None
+
+
+_SUBSTITUTE: contextvars.ContextVar[Substitute] = contextvars.ContextVar("cubli_mj_experiment_substitute",
+                                                                         default=Substitute())
+
+
+def base_params(robot_name: str, overrides: Sequence[str] = ()):
+    """An experiment's parameters: the shipped file (or the parameter set given to :func:`run_experiment`) with
+    the experiment's ``overrides`` (``--set`` strings) on top."""
+    from cubli_mj.robots import get_robot
+    from cubli_mj.sim import resolve_params
+
+    return resolve_params(get_robot(robot_name), _SUBSTITUTE.get().params, overrides)
+
+
 def simulate(robot_name: str, label: str, duration: float, *, controller: str | None = None,
              controller_object=None, tilt_deg: float | None = None, state=None, overrides: Sequence[str] = (),
              params=None, disturbances=None, seed: int = 0, series: Callable | None = None,
              estimator: str = "none") -> SimRun:
-    """Simulate one run of an experiment on the MuJoCo plant, exactly as ``cubli-mj simulate`` would, with two
-    additions: the initial ``state`` (qpos, qvel) may be given instead of ``tilt_deg``, and a controller object
-    (``controller_object``) instead of a controller name. ``series(params, trajectory)``, if given, replaces the
-    robot's ``log_series`` for the plot panels of the log. With ``estimator`` the controller acts on that
-    estimator's state from the robot's sensors (noise drawn from ``seed``), and the log shows both."""
-    import numpy as np
-
+    """Simulate one run of an experiment through :func:`cubli_mj.make`, exactly as ``cubli-mj simulate`` would:
+    the initial ``state`` (qpos, qvel) or ``tilt_deg``; a controller name (``controller``) or object
+    (``controller_object``), either replaced by :func:`run_experiment`'s substitute; ``params`` (default
+    :func:`base_params` of ``overrides``). ``series(params, trajectory)``, if given, replaces the robot's
+    ``log_series`` for the plot panels of the log. With ``estimator`` the controller acts on that estimator's
+    state from the robot's sensors (noise drawn from ``seed``), and the log shows both."""
     from cubli_mj.rerun_log import LoggedRun
-    from cubli_mj.robots import get_robot
-    from cubli_mj.run import add_run_details, build_simulation, estimation_series, summarize
+    from cubli_mj.run import estimation_series
+    from cubli_mj.sim import make
 
-    robot = get_robot(robot_name)
-    if state is not None and tilt_deg is not None:
-        raise ValueError("give the initial state or the tilt, not both")
     if params is None:
-        params = robot.load_params(None, overrides)
-    if controller_object is None:
-        controller_object = robot.make_controller(controller or robot.controllers[0], params)
-    sim = build_simulation(robot, params, controller_object, estimator, seed, disturbances)
-    if state is None:
-        tilt_deg = robot.default_tilt_deg if tilt_deg is None else tilt_deg
-        state = robot.initial_state(params, tilt_deg, np.random.default_rng(seed))
-    sim.set_state(*state)
-    traj = sim.run(duration)
-    start = math.degrees(robot.tilt_rad(traj.qpos[0]))
-    summary = summarize(robot, params, sim.model, controller_object, traj, duration,
-                        start if tilt_deg is None else tilt_deg, seed, overrides)
-    add_run_details(robot, summary, traj, estimator, disturbances)
-    panels = (series or robot.log_series)(params, traj)
-    if traj.estimated_qpos is not None:
-        panels.update(estimation_series(robot, traj))
-    logged = LoggedRun(label, sim.model, traj, panels)
-    return SimRun(label, params, traj, summary, logged)
+        params = base_params(robot_name, overrides)
+    substitute = _SUBSTITUTE.get().controller
+    chosen = substitute if substitute is not None else (controller_object if controller_object is not None
+                                                        else controller)
+    sim = make(robot_name, controller=chosen, estimator=estimator, params=params)
+    sim.overrides = tuple(overrides)  # the summary records the experiment's overrides
+    run = sim.run(duration, tilt_deg=tilt_deg, state=state, seed=seed, disturbances=disturbances)
+    panels = (series or sim.robot.log_series)(params, run.trajectory)
+    if run.trajectory.estimated_qpos is not None:
+        panels.update(estimation_series(sim.robot, run.trajectory))
+    logged = LoggedRun(label, sim.model, run.trajectory, panels)
+    return SimRun(label, params, run.trajectory, run.summary, logged)
 
 
 def figure(rows: int, cols: int, title: str, *, width_in: float = 9.0, row_height_in: float = 2.4):
@@ -260,18 +274,51 @@ def _previous_figures(out: Path) -> list[str]:
     return [f for f in figures if isinstance(f, str) and f.endswith(".png") and Path(f).name == f]
 
 
-def write(experiment: Experiment, outcome: Outcome, out: Path, wall_time_s: float) -> list[str]:
-    """Write the experiment's artefacts into ``out`` (see the module docstring); returns the names written."""
+def outcome_summary(experiment: Experiment, outcome: Outcome, wall_time_s: float, figures: Sequence[str] = (),
+                    substitute: Substitute = Substitute()) -> dict:
+    """The experiment's ``summary.json`` dict: the claims with their verdicts and reasons, the measured details,
+    the runs, the figures written, and what :func:`run_experiment` substituted (if anything)."""
     import mujoco
 
-    from cubli_mj import rerun_log
-    from cubli_mj.run import jsonable
+    from cubli_mj.run import controller_name, jsonable
 
-    if not outcome.runs:
-        raise ValueError(f"experiment {experiment.name}: no simulation to log in run.rrd")
     for claim in outcome.claims:
         if claim.verdict not in VERDICTS:
             raise ValueError(f"experiment {experiment.name}: verdict {claim.verdict!r} is not one of {VERDICTS}")
+    summary = {
+        "experiment": experiment.name,
+        "robot": experiment.robot,
+        "source": experiment.source,
+        "title": experiment.title,
+        "verdicts": verdict_counts(outcome.claims),
+        "claims": [c.as_dict() for c in outcome.claims],
+        "details": outcome.details,
+        "runs": [r.label for r in outcome.runs],
+        "figures": list(figures),
+        "wall_time_s": wall_time_s,
+        "mujoco_version": mujoco.__version__,
+    }
+    if substitute != Substitute():
+        summary["substituted"] = {
+            "controller": None if substitute.controller is None else (
+                substitute.controller if isinstance(substitute.controller, str)
+                else controller_name(substitute.controller)),
+            "params": None if substitute.params is None else str(getattr(substitute.params, "source",
+                                                                         substitute.params)),
+            "note": "the seed's claims are judged on the substituted controller or parameters",
+        }
+    return jsonable(summary)
+
+
+def write(experiment: Experiment, outcome: Outcome, out: Path, wall_time_s: float,
+          substitute: Substitute = Substitute()) -> list[str]:
+    """Write the experiment's artefacts into ``out`` (see the module docstring); returns the names written."""
+    from cubli_mj import rerun_log
+
+    if not outcome.runs:
+        raise ValueError(f"experiment {experiment.name}: no simulation to log in run.rrd")
+    summary = outcome_summary(experiment, outcome, wall_time_s, [f"{stem}.png" for stem in outcome.figures],
+                              substitute)  # checks the verdicts before anything is touched
     out.mkdir(parents=True, exist_ok=True)
     for stale in _previous_figures(out):  # figures of an earlier experiment in this directory
         (out / stale).unlink(missing_ok=True)
@@ -283,31 +330,27 @@ def write(experiment: Experiment, outcome: Outcome, out: Path, wall_time_s: floa
         written.append(f"{stem}.png")
     rerun_log.write_runs_rrd(out / "run.rrd", outcome.runs, f"{experiment.name}: {experiment.title}")
     written.append("run.rrd")
-    summary = {
-        "experiment": experiment.name,
-        "robot": experiment.robot,
-        "source": experiment.source,
-        "title": experiment.title,
-        "verdicts": verdict_counts(outcome.claims),
-        "claims": [c.as_dict() for c in outcome.claims],
-        "details": outcome.details,
-        "runs": [r.label for r in outcome.runs],
-        "figures": [f"{stem}.png" for stem in outcome.figures],
-        "wall_time_s": wall_time_s,
-        "mujoco_version": mujoco.__version__,
-    }
     with atomic_path(out / "summary.json") as tmp:
-        tmp.write_text(json.dumps(jsonable(summary), indent=2, allow_nan=False) + "\n")
+        tmp.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
     written.append("summary.json")
     return written
 
 
-def run_experiment(name: str, out: Path) -> tuple[dict, list[str]]:
-    """Run the experiment ``name`` and write its artefacts into ``out``; returns (summary, files written)."""
+def run_experiment(name: str, out: Path | None, *, controller=None, params=None) -> tuple[dict, list[str]]:
+    """Run the experiment ``name`` (with ``controller`` and ``params`` in place of its own, see
+    :class:`Substitute`) and, when ``out`` is given, write its artefacts there; returns (summary, files written)."""
     experiment = get_experiment(name)
-    t0 = time.perf_counter()
-    outcome = experiment.run()
-    written = write(experiment, outcome, out, time.perf_counter() - t0)
+    substitute = Substitute(controller, params)
+    token = _SUBSTITUTE.set(substitute)
+    try:
+        t0 = time.perf_counter()
+        outcome = experiment.run()
+        wall = time.perf_counter() - t0
+    finally:
+        _SUBSTITUTE.reset(token)
+    if out is None:
+        return outcome_summary(experiment, outcome, wall, [], substitute), []
+    written = write(experiment, outcome, out, wall, substitute)
     return json.loads((out / "summary.json").read_text()), written
 
 

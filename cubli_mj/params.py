@@ -8,6 +8,7 @@ parameter file must set exactly the schema's keys (unknown keys are rejected, mi
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 from dataclasses import dataclass
@@ -29,13 +30,17 @@ class Field:
     """One parameter: its type, unit, constraint and meaning.
 
     ``check`` is one of ``"positive"``, ``"nonnegative"``, ``"any"`` (numbers), or, for strings, a tuple of
-    allowed values. ``kind`` is ``float``, ``bool`` or ``str``.
+    allowed values. ``kind`` is ``float``, ``bool`` or ``str``. An ``optional`` key may be left out of a user's
+    parameter file: it then takes the value of the robot's shipped file (options of the simulation, the sensors,
+    the estimators and the controllers, so that a file saved before a key or a controller was added keeps
+    loading); the robot's physical data are never optional.
     """
 
     kind: Any
     unit: str = ""
     check: Any = "any"
     doc: str = ""
+    optional: bool = False
 
     def describe(self) -> str:
         if isinstance(self.check, tuple):
@@ -91,13 +96,18 @@ class Vector3Field(Field):
 
 Schema = Mapping[str, Mapping[str, Field]]
 
+
+def optional(section: Mapping[str, Field]) -> dict[str, Field]:
+    """``section`` with every key optional (see :class:`Field`)."""
+    return {key: dataclasses.replace(field, optional=True) for key, field in section.items()}
+
 #: the ``[simulation]`` section every robot has: what the shared runner reads
-SIMULATION_SECTION = {
+SIMULATION_SECTION = optional({
     "timestep": Field(float, "s", "positive", "physics timestep"),
     "integrator": Field(str, check=("RK4", "implicitfast", "Euler"), doc="MuJoCo integrator"),
     "divergence_tilt_deg": Field(float, "deg", "positive", "tilt beyond which a run has fallen"),
     "record_rate_hz": Field(float, "Hz", "positive", "trajectory sample rate"),
-}
+})
 
 
 class Section:
@@ -121,15 +131,30 @@ class Section:
 
 
 class Params:
-    """A validated parameter set: ``params.<section>.<key>``, plus where it came from."""
+    """A validated parameter set: ``params.<section>.<key>``, plus where it came from.
 
-    def __init__(self, robot: str, schema: Schema, values: Mapping[str, Mapping[str, Any]], source: str):
+    ``defaulted`` lists the ``section.key`` entries the source did not set, which were taken from the robot's
+    shipped parameter file (so files saved before a key existed keep loading)."""
+
+    def __init__(self, robot: str, schema: Schema, values: Mapping[str, Mapping[str, Any]], source: str,
+                 defaulted: Iterable[str] = ()):
         self.robot = robot
         self.schema = schema
         self.source = source
+        self.defaulted = tuple(defaulted)
         self._values = {s: dict(v) for s, v in values.items()}
+        self._derived: dict = {}
         for s, v in self._values.items():
             setattr(self, s, Section(s, v))
+
+    def derived(self, key, make):
+        """``make(self)``, computed once per parameter set (the set is read-only, so whatever is derived from it,
+        such as a robot's plant constants, stays valid): every caller asking for ``key`` gets the same object."""
+        try:
+            return self._derived[key]
+        except KeyError:
+            value = self._derived[key] = make(self)
+            return value
 
     def as_dict(self) -> dict[str, dict[str, Any]]:
         return {s: dict(v) for s, v in self._values.items()}
@@ -140,7 +165,7 @@ class Params:
         for dotted, raw in overrides.items():
             section, key = _split_key(dotted, self.schema, where="--set")
             values[section][key] = self.schema[section][key].coerce(raw, f"--set {dotted}")
-        return Params(self.robot, self.schema, values, self.source + " + overrides")
+        return Params(self.robot, self.schema, values, self.source + " + overrides", self.defaulted)
 
 
 def _split_key(dotted: str, schema: Schema, where: str) -> tuple[str, str]:
@@ -173,11 +198,15 @@ def parse_override(text: str) -> tuple[str, Any]:
     return key, value
 
 
-def load_params(robot: str, schema: Schema, path: Path, overrides: Iterable[str] = ()) -> Params:
+def load_params(robot: str, schema: Schema, path: Path, overrides: Iterable[str] = (),
+                defaults: Params | None = None) -> Params:
     """Load ``path`` against ``schema`` and apply ``--set`` style ``overrides``.
 
-    Raises ParamError (one line, naming file and key) on a missing or unreadable file, a TOML syntax
-    error, an unknown or missing key, or a value of the wrong type or out of range.
+    Optional keys (:class:`Field`) the file does not set are taken from ``defaults`` (the robot's shipped
+    parameter file) when given, and listed in ``Params.defaulted``; without ``defaults`` every key must be
+    present. Raises ParamError (one line,
+    naming file and key) on a missing or unreadable file, a TOML syntax error, an unknown or missing key, or a
+    value of the wrong type or out of range.
     """
     path = Path(path)
     if not path.exists():
@@ -188,26 +217,55 @@ def load_params(robot: str, schema: Schema, path: Path, overrides: Iterable[str]
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ParamError(f"{path}: not valid TOML ({str(exc).splitlines()[0]})") from None
+    except OSError as exc:
+        raise ParamError(f"{path}: cannot read the parameter file ({exc.strerror or exc})") from None
+    return params_from_mapping(robot, schema, raw, str(path), overrides, defaults)
+
+
+def params_from_mapping(robot: str, schema: Schema, raw: Mapping[str, Any], source: str,
+                        overrides: Iterable[str] = (), defaults: Params | None = None) -> Params:
+    """Validate ``raw`` (``{section: {key: value}}``, as a TOML file reads) against ``schema``, as
+    :func:`load_params` does for a file; ``source`` names it in the messages."""
     values: dict[str, dict[str, Any]] = {}
+    defaulted: list[str] = []
+    for section in raw:
+        if section not in schema:
+            raise ParamError(f"{source}: unknown section [{section}]; allowed: {', '.join(schema)}")
     for section, fields in schema.items():
-        got = raw.get(section)
-        if not isinstance(got, dict):
-            raise ParamError(f"{path}: missing section [{section}]")
+        all_optional = defaults is not None and all(f.optional for f in fields.values())
+        got = raw.get(section, {} if all_optional else None)
+        if not isinstance(got, Mapping):
+            raise ParamError(f"{source}: missing section [{section}]" if got is None else
+                             f"{source}: [{section}] must be a table of keys, got {got!r}")
         for key in got:
             if key not in fields:
                 raise ParamError(
-                    f"{path}: unknown key {key!r} in [{section}]; allowed: {', '.join(fields)}"
+                    f"{source}: unknown key {key!r} in [{section}]; allowed: {', '.join(fields)}"
                 )
         values[section] = {}
         for key, field in fields.items():
-            if key not in got:
-                raise ParamError(f"{path}: missing key {key!r} in [{section}] ({field.doc})")
-            values[section][key] = field.coerce(got[key], f"{path}: [{section}] {key}")
-    for section in raw:
-        if section not in schema:
-            raise ParamError(f"{path}: unknown section [{section}]; allowed: {', '.join(schema)}")
-    params = Params(robot, schema, values, str(path))
+            if key in got:
+                values[section][key] = field.coerce(got[key], f"{source}: [{section}] {key}")
+            elif defaults is not None and field.optional:
+                values[section][key] = getattr(getattr(defaults, section), key)
+                defaulted.append(f"{section}.{key}")
+            else:
+                raise ParamError(f"{source}: missing key {key!r} in [{section}] ({field.doc})")
+    params = Params(robot, schema, values, source, defaulted)
     parsed = dict(parse_override(o) for o in overrides)
     for key in parsed:
         _split_key(key, schema, where="--set")
     return params.with_overrides(parsed) if parsed else params
+
+
+def load_robot_params(robot: str, schema: Schema, shipped: Path, source: Path | str | Mapping | None = None,
+                      overrides: Iterable[str] = ()) -> Params:
+    """A robot's parameters: its ``shipped`` file (which must set every key) when ``source`` is None, else the
+    file at ``source`` or the mapping ``source`` (``{section: {key: value}}``), its optional keys defaulting to
+    the shipped file's; then the ``--set`` style ``overrides``."""
+    if source is None:
+        return load_params(robot, schema, shipped, overrides)
+    defaults = load_params(robot, schema, shipped)
+    if isinstance(source, Mapping):
+        return params_from_mapping(robot, schema, source, "parameters given as a dict", overrides, defaults)
+    return load_params(robot, schema, Path(source), overrides, defaults)

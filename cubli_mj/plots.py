@@ -43,8 +43,25 @@ def plot_run(
     """Draw ``panels`` over the time ``t`` [s] as a PNG at ``run_dir / out`` and return that path.
 
     ``out`` is taken relative to ``run_dir`` (an absolute ``out`` is used as it is); the file is always PNG,
-    whatever its suffix. One subplot per panel, in order, its title as the y label and a legend of its line
-    names; the panels share the x axis "time [s]", and ``title`` heads the figure.
+    whatever its suffix. The figure is :func:`run_figure`'s; nothing is written when it raises.
+    """
+    path = Path(run_dir) / out
+    run_figure(panels, t, title, summary=summary, path=path)
+    return path
+
+
+def run_figure(
+    panels: dict[str, dict[str, np.ndarray]],
+    t: np.ndarray,
+    title: str,
+    *,
+    summary: dict | None = None,
+    path: Path | None = None,
+) -> Figure:
+    """The figure of a run: ``panels`` over the time ``t`` [s], written as PNG to ``path`` when given.
+
+    One subplot per panel, in order, its title as the y label and a legend of its line names; the panels share
+    the x axis "time [s]", and ``title`` heads the figure.
 
     With a run's ``summary`` (as in ``summary.json``), the tilt panel (the first whose title starts with
     "tilt") gets a dashed horizontal line at ``summary["settling_band_deg"]`` and, when the run settled, a
@@ -75,10 +92,9 @@ def plot_run(
     if len(t):
         axes[-1].set_xlim(t[0], t[-1])
     fig.align_ylabels(axes)
-
-    path = Path(run_dir) / out
-    _write_png_atomically(fig, path)
-    return path
+    if path is not None:
+        _write_png_atomically(fig, Path(path))
+    return fig
 
 
 def _validated(panels: dict[str, dict[str, np.ndarray]], n: int) -> dict[str, dict[str, np.ndarray]]:

@@ -1,6 +1,6 @@
-"""One simulation run from the CLI's point of view: build, simulate, summarize, write the artefacts.
+"""A finished run (:class:`Run`): its summary, its trajectory with named access, its plot, its artefacts.
 
-Artefacts in the output directory: ``trajectory.npz``, ``run.rrd`` and ``plots.png`` (unless disabled) and
+Artefacts in the output directory (:meth:`Run.save`, which ``cubli-mj simulate`` uses): ``trajectory.npz``, ``run.rrd`` and ``plots.png`` (unless disabled) and
 ``summary.json``. Each is written to a temporary file in the same directory and renamed into place,
 ``summary.json`` last, so
 an interrupted run never leaves a file that looks complete, and files of the user's other than these three
@@ -10,24 +10,13 @@ are never touched.
 from __future__ import annotations
 
 import json
-import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
 from cubli_mj.fileio import atomic_path
-from cubli_mj.params import ParamError
 from cubli_mj.simulation import Trajectory
-
-
-@dataclass
-class RunResult:
-    summary: dict
-    trajectory: Trajectory
-    out_dir: Path | None
-    written: list[str]
 
 
 def settling_time(t: np.ndarray, tilt_deg: np.ndarray, band_deg: float) -> float | None:
@@ -58,15 +47,16 @@ INTEGRATORS = {0: "Euler", 1: "RK4", 2: "implicit", 3: "implicitfast"}
 
 
 def summarize(robot, params, model, controller, traj: Trajectory, requested_duration: float, tilt_deg0: float,
-              seed: int, overrides: Sequence[str]) -> dict:
-    """The run's ``summary.json`` (the design card's required keys, then details)."""
-    tilt = np.degrees([robot.tilt_rad(q) for q in traj.qpos])
+              seed: int, overrides: Sequence[str], tilt_rad=None) -> dict:
+    """The run's ``summary.json`` (the design card's required keys, then details); ``tilt_rad`` is the model's
+    tilt function (default the robot's)."""
+    tilt = np.degrees([(tilt_rad or robot.tilt_rad)(q) for q in traj.qpos])
     wheel = traj.wheel_speed
     band = max(0.02 * abs(tilt[0]), 0.1)
     simulated = float(traj.t[-1] - traj.t[0]) if len(traj.t) > 1 else 0.0
     summary = {
         "robot": robot.name,
-        "controller": controller.name,
+        "controller": controller_name(controller),
         "duration_s": requested_duration,
         "timestep_s": float(model.opt.timestep),  # what was simulated (a model variant may set its own)
         "control_rate_hz": float(params.controller.rate_hz),
@@ -89,6 +79,7 @@ def summarize(robot, params, model, controller, traj: Trajectory, requested_dura
         "seed": seed,
         "params_file": params.source.split(" + ")[0],
         "overrides": list(overrides),
+        "params_defaulted": list(params.defaulted),
         "mujoco_warnings": traj.warnings,
         "samples": int(len(traj.t)),
     }
@@ -139,18 +130,6 @@ def estimation_summary(robot, traj: Trajectory) -> dict:
             "max_attitude_estimation_error_deg": float(e["attitude_error"].max())}
 
 
-def build_simulation(robot, params, controller, estimator: str = "none", seed: int = 0, disturbances=None):
-    """The robot's simulation under ``controller``: on the true state, or with ``estimator`` on its sensors (noise
-    from ``seed``); with ``disturbances`` applied."""
-    if estimator != "none":
-        sim = robot.make_estimated_simulation(params, controller, estimator, seed)
-    else:
-        sim = robot.make_simulation(params, controller)
-    if disturbances:
-        robot.apply_disturbances(sim, disturbances)
-    return sim
-
-
 def add_run_details(robot, summary: dict, traj: Trajectory, estimator: str, disturbances) -> None:
     """The estimator's and the disturbances' entries of a run's summary."""
     summary["estimator"] = estimator
@@ -162,67 +141,134 @@ def add_run_details(robot, summary: dict, traj: Trajectory, estimator: str, dist
         summary["disturbances"] = describe(disturbances)
 
 
-def write_artifacts(out: Path, robot, params, sim, traj: Trajectory, summary: dict, rerun: bool,
-                    plot: bool) -> list[str]:
-    """Write the run's files into ``out``; returns their names, in the order written.
+def controller_name(controller) -> str:
+    """A controller's name: its ``name`` attribute, else its class name (a user's controller need not have one)."""
+    return str(getattr(controller, "name", None) or type(controller).__name__)
 
-    The previous run's ``summary.json`` goes first (so no old summary vouches for half-new files) and its
-    ``run.rrd`` / ``plots.png`` too when this run does not rewrite them (so nothing stale looks current)."""
-    out.mkdir(parents=True, exist_ok=True)
-    stale = ["summary.json"] + (["run.rrd"] if not rerun else []) + (["plots.png"] if not plot else [])
-    for name in stale:
-        (out / name).unlink(missing_ok=True)
-    tilt = np.degrees([robot.tilt_rad(q) for q in traj.qpos])
-    with atomic_path(out / "trajectory.npz") as tmp, open(tmp, "wb") as f:
-        np.savez_compressed(
-            f, t=traj.t, qpos=traj.qpos, qvel=traj.qvel, ctrl=traj.ctrl, ctrl_requested=traj.controller_ctrl,
-            wheel_speed=traj.wheel_speed,
-            **({"estimated_qpos": traj.estimated_qpos, "estimated_qvel": traj.estimated_qvel}
-               if traj.estimated_qpos is not None else {}),
-            tilt_deg=tilt, joint_names=np.array(traj.joint_names), actuator_names=np.array(traj.actuator_names),
-            **{f"{name}_labels": np.array(labels) for name, labels, width in (
-                ("qpos", robot.qpos_labels, traj.qpos.shape[1]), ("qvel", robot.qvel_labels, traj.qvel.shape[1]),
-                ("ctrl", robot.ctrl_labels, traj.ctrl.shape[1])) if len(labels) == width},  # layout labels, if they fit
-        )
-    title = f"{robot.name} / {summary['controller']}"
-    series = robot.log_series(params, traj) if (rerun or plot) else None
-    if series is not None and traj.estimated_qpos is not None:
-        series.update(estimation_series(robot, traj))
-    if rerun:
-        from cubli_mj import rerun_log
 
-        rerun_log.write_rrd(out / "run.rrd", sim.model, traj, series, title)
-    if plot:
+class Run:
+    """One finished simulation: what ``cubli-mj simulate`` reports and writes, for a script or a notebook.
+
+    Attributes:
+        summary: the ``summary.json`` dict (robot, controller, tilts [deg], settling time [s], torques [N m],
+            wheel speeds [rad/s], divergence, timing, then the robot's details).
+        trajectory: the :class:`cubli_mj.simulation.Trajectory` (numpy arrays sampled at
+            ``simulation.record_rate_hz``).
+        params: the :class:`cubli_mj.params.Params` it ran with; ``robot`` its :class:`cubli_mj.robot.RobotSpec`.
+
+    Named access: ``run["tilt_deg"]`` (any key of :meth:`series`, the arrays of ``trajectory.npz``),
+    ``run.qpos("theta_1")``, ``run.qvel("omega_1")``, ``run.ctrl("tau_1")`` by the robot's layout labels.
+    """
+
+    def __init__(self, robot, params, model, trajectory: Trajectory, summary: dict, tilt_rad):
+        self.robot, self.params, self.model = robot, params, model
+        self.trajectory, self.summary = trajectory, summary
+        self._tilt_rad = tilt_rad
+        self._series = None
+        self._panels = None
+
+    def __repr__(self) -> str:
+        s = self.summary
+        return (f"<Run {s['robot']} / {s['controller']}: {s['simulated_s']:.3g} s, tilt {s['initial_tilt_deg']:.3g} -> "
+                f"{s['final_tilt_deg']:.3g} deg{', DIVERGED' if s['diverged'] else ''}>")
+
+    @property
+    def diverged(self) -> bool:
+        return bool(self.summary["diverged"])
+
+    def series(self) -> dict[str, np.ndarray]:
+        """Every recorded series by name, as ``trajectory.npz`` holds them: ``t`` [s], ``qpos``, ``qvel``,
+        ``ctrl`` and ``ctrl_requested`` [N m], ``wheel_speed`` [rad/s], ``tilt_deg`` [deg], with an estimator
+        ``estimated_qpos`` and ``estimated_qvel``; and the names: ``joint_names``, ``actuator_names`` and the
+        layout labels ``qpos_labels``, ``qvel_labels``, ``ctrl_labels`` (when they describe this model)."""
+        if self._series is None:
+            traj = self.trajectory
+            arrays = {"t": traj.t, "qpos": traj.qpos, "qvel": traj.qvel, "ctrl": traj.ctrl,
+                      "ctrl_requested": traj.controller_ctrl, "wheel_speed": traj.wheel_speed}
+            if traj.estimated_qpos is not None:
+                arrays.update(estimated_qpos=traj.estimated_qpos, estimated_qvel=traj.estimated_qvel)
+            arrays["tilt_deg"] = np.degrees([self._tilt_rad(q) for q in traj.qpos])
+            arrays["joint_names"] = np.array(traj.joint_names)
+            arrays["actuator_names"] = np.array(traj.actuator_names)
+            if self.robot.labels_fit(self.params):
+                arrays.update(qpos_labels=np.array(self.robot.qpos_labels),
+                              qvel_labels=np.array(self.robot.qvel_labels),
+                              ctrl_labels=np.array(self.robot.ctrl_labels))
+            self._series = arrays
+        return self._series
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        series = self.series()
+        if name not in series:
+            raise KeyError(f"{name!r}: a run records {', '.join(series)}")
+        return series[name]
+
+    def _column(self, what: str, labels: Sequence[str], label: str) -> np.ndarray:
+        if not self.robot.labels_fit(self.params):
+            raise KeyError(f"the layout labels of the {self.robot.name} do not describe this model "
+                           f"({self.params.model.variant!r} variant); use run[{what!r}] and run['joint_names']")
+        if label not in labels:
+            raise KeyError(f"{label!r}: the {self.robot.name}'s {what} entries are {', '.join(labels)}")
+        return self[what][:, list(labels).index(label)]
+
+    def qpos(self, label: str) -> np.ndarray:
+        """One qpos entry over time by its layout label, e.g. ``run.qpos("theta_1")`` [rad]."""
+        return self._column("qpos", self.robot.qpos_labels, label)
+
+    def qvel(self, label: str) -> np.ndarray:
+        """One qvel entry over time by its layout label, e.g. ``run.qvel("omega_1")`` [rad/s]."""
+        return self._column("qvel", self.robot.qvel_labels, label)
+
+    def ctrl(self, label: str) -> np.ndarray:
+        """One applied motor torque over time by its layout label, e.g. ``run.ctrl("tau_1")`` [N m]."""
+        return self._column("ctrl", self.robot.ctrl_labels, label)
+
+    def panels(self) -> dict:
+        """The plot panels of the logs: ``{panel title: {line name: (N,) array}}`` (the robot's, and with an
+        estimator the true against the estimated state)."""
+        if self._panels is None:
+            self._panels = self.robot.log_series(self.params, self.trajectory)
+            if self.trajectory.estimated_qpos is not None:
+                self._panels.update(estimation_series(self.robot, self.trajectory))
+        return self._panels
+
+    @property
+    def title(self) -> str:
+        return f"{self.robot.name} / {self.summary['controller']}"
+
+    def plot(self, path: str | Path | None = None):
+        """The run's figure (tilt, attitude, rates, wheel speeds, torques against time) as a matplotlib
+        ``Figure``; with ``path`` also written there as PNG (atomically)."""
         from cubli_mj import plots
 
-        plots.plot_run(out, series, traj.t, title, Path("plots.png"), summary=summary)
-    with atomic_path(out / "summary.json") as tmp:
-        tmp.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
-    return ["trajectory.npz"] + (["run.rrd"] if rerun else []) + (["plots.png"] if plot else []) + ["summary.json"]
+        return plots.run_figure(self.panels(), self.trajectory.t, self.title, summary=self.summary, path=path)
 
+    def log_rerun(self, path: str | Path) -> Path:
+        """Write the run as a rerun recording (the robot in 3D with its vectors, and the plot panels) at
+        ``path``; returns the path."""
+        from cubli_mj import rerun_log
 
-def simulate(robot, params, controller_name: str, duration: float, tilt_deg: float, seed: int,
-             overrides: Sequence[str] = (), out: Path | None = None, rerun: bool = True,
-             plot: bool = True, progress: bool = False, disturbances=None, estimator: str = "none") -> RunResult:
-    """Run ``controller_name`` on ``robot`` from ``tilt_deg`` for ``duration`` seconds, with ``disturbances``
-    (:class:`cubli_mj.disturbances.Disturbances`) if given, the controller acting on the true state or, with
-    ``estimator`` other than "none", on that estimator's state from the robot's sensors."""
-    if not (math.isfinite(duration) and duration > 0):
-        raise ParamError(f"--duration {duration}: must be a finite number of seconds > 0")
-    limit = params.simulation.divergence_tilt_deg
-    if not math.isfinite(tilt_deg):
-        raise ParamError(f"--tilt {tilt_deg}: must be a finite angle in degrees")
-    rng = np.random.default_rng(seed)
-    qpos, qvel = robot.initial_state(params, tilt_deg, rng)
-    start = math.degrees(robot.tilt_rad(qpos))
-    if start >= limit:
-        raise ParamError(f"--tilt {tilt_deg:g}: starts {start:.1f} deg from upright, beyond "
-                         f"simulation.divergence_tilt_deg = {limit:g}")
-    controller = robot.make_controller(controller_name, params)
-    sim = build_simulation(robot, params, controller, estimator, seed, disturbances)
-    sim.set_state(qpos, qvel)
-    traj = sim.run(duration, progress=progress)
-    summary = summarize(robot, params, sim.model, controller, traj, duration, tilt_deg, seed, overrides)
-    add_run_details(robot, summary, traj, estimator, disturbances)
-    written = write_artifacts(Path(out), robot, params, sim, traj, summary, rerun, plot) if out is not None else []
-    return RunResult(summary, traj, Path(out) if out is not None else None, written)
+        rerun_log.write_rrd(Path(path), self.model, self.trajectory, self.panels(), self.title)
+        return Path(path)
+
+    def save(self, out: str | Path, *, rerun: bool = True, plot: bool = True) -> list[str]:
+        """Write ``trajectory.npz``, ``run.rrd`` (unless ``rerun`` is False), ``plots.png`` (unless ``plot`` is
+        False) and ``summary.json`` into the directory ``out``; returns the names written, in order.
+
+        Each file goes to a temporary name and is renamed into place, ``summary.json`` last; the previous run's
+        ``summary.json`` is removed first (so no old summary vouches for half-new files), and its ``run.rrd`` /
+        ``plots.png`` too when this run does not rewrite them. Other files in ``out`` are never touched."""
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        stale = ["summary.json"] + (["run.rrd"] if not rerun else []) + (["plots.png"] if not plot else [])
+        for name in stale:
+            (out / name).unlink(missing_ok=True)
+        with atomic_path(out / "trajectory.npz") as tmp, open(tmp, "wb") as f:
+            np.savez_compressed(f, **self.series())
+        if rerun:
+            self.log_rerun(out / "run.rrd")
+        if plot:
+            self.plot(out / "plots.png")
+        with atomic_path(out / "summary.json") as tmp:
+            tmp.write_text(json.dumps(self.summary, indent=2, allow_nan=False) + "\n")
+        return ["trajectory.npz"] + (["run.rrd"] if rerun else []) + (["plots.png"] if plot else []) + ["summary.json"]

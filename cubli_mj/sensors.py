@@ -32,7 +32,7 @@ from typing import Sequence
 
 import numpy as np
 
-from cubli_mj.params import Field, ParamError, Vector3Field
+from cubli_mj.params import Field, ParamError, Vector3Field, optional
 
 SITE = "imu"
 GYRO, ACCEL = "imu_gyro", "imu_accel"
@@ -100,7 +100,7 @@ class WheelSensorSpec:
 
 
 #: the ``[sensors]`` section of a robot's parameter file (robots with an estimator)
-SENSORS_SECTION = {
+SENSORS_SECTION = optional({
     "noise": Field(bool, doc="draw the sensors' white noise (false: every noise level is taken as 0)"),
     "imu_position": Vector3Field(float, "m", "any", "IMU site in the body frame"),
     "imu_rate_hz": Field(float, "Hz", "positive", "IMU output data rate"),
@@ -116,7 +116,7 @@ SENSORS_SECTION = {
     "wheel_resolution": Field(float, "", "positive", "speed step [rad/s] or counts per revolution"),
     "wheel_noise_std": Field(float, "", "nonnegative", "wheel sensor white noise per sample [rad/s or rad]"),
     "wheel_rate_hz": Field(float, "Hz", "positive", "wheel sensor sample rate"),
-}
+})
 
 
 def specs_from_params(params, body: str, wheels: Sequence[str], wheel_source: str = "joint"):

@@ -218,11 +218,7 @@ class Simulation:
         estimating = self.estimator is not None
         est_qpos_rec = np.empty((n_rec, m.nq)) if estimating else None
         est_qvel_rec = np.empty((n_rec, m.nv)) if estimating else None
-        if estimating:
-            self._start_estimator()
-        self.controller.reset()
-        self._commanded[:] = [0.0] * m.nu
-        self._next_tick = d.time
+        self.start()
         diverged, reason = False, ""
         bar = _ProgressBar(duration) if progress else None
         wall0 = time.perf_counter()
@@ -279,6 +275,25 @@ class Simulation:
             estimated_qpos=est_qpos_rec[:rec].copy() if estimating else None,
             estimated_qvel=est_qvel_rec[:rec].copy() if estimating else None,
         )
+
+    def start(self) -> None:
+        """Begin a run from the current state: reset the controller (and the sensors and estimator, which
+        calibrate on the robot held still at this pose); the first control tick is at the next step."""
+        if self.estimator is not None:
+            self._start_estimator()
+        self.controller.reset()
+        self._requested[:] = [0.0] * self.model.nu
+        self._commanded[:] = [0.0] * self.model.nu
+        self._next_tick = self.data.time
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` physics steps with the controller in the control callback, as :meth:`run` does (for a
+        user's own loop; call :meth:`start` first). No recording and no divergence check."""
+        m, d = self.model, self.data
+        with control_callback(self._callback):
+            for _ in range(n):
+                self._step_start = True
+                mujoco.mj_step(m, d)
 
     def _start_estimator(self) -> None:
         """Reset the sensors and the estimator; the estimator calibrates on readings of the robot held still at

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cubli_mj.controllers.cubli.backstepping import Backstepping
-from cubli_mj.robots.cubli import scenarios
+from cubli_mj.robots.cubli import conventions
 from cubli_mj.robots.cubli.eth_model import CubliETH
 from cubli_mj.robots.cubli.plant import CubliPlant
 
@@ -41,7 +41,7 @@ def test_eth_state_conversions_round_trip(frictionless):
 def test_backstepping_torque_sign_and_equilibrium(cubli_params):
     c = Backstepping(CubliPlant.from_params(cubli_params))
     assert c.gains.as_dict() == {"alpha": 15.0, "beta": 18.0, "gamma": 12.0, "delta": 1e-4}
-    qpos = np.concatenate([scenarios.q_upright(), np.zeros(3)])
+    qpos = np.concatenate([conventions.q_upright(), np.zeros(3)])
     assert np.allclose(c(0.0, qpos, np.zeros(6)), 0.0, atol=1e-12)
 
 
@@ -56,7 +56,7 @@ def test_scenario_451_needs_more_than_the_motor_limit():
     assert 0.2 < d["settling_time_s"] < 1.0  # measured 0.314 s (2 % of |g - g_upright|)
     assert d["peak_torque_Nm"] == pytest.approx(111.8, rel=0.01)
     free = o.runs[0].trajectory
-    assert math.degrees(scenarios.tilt_of(free.qpos[0])) == pytest.approx(54.7356, abs=1e-3)
+    assert math.degrees(conventions.tilt_of(free.qpos[0])) == pytest.approx(54.7356, abs=1e-3)
     assert np.abs(free.ctrl[:, 2]).max() < 1e-9
 
 

@@ -8,17 +8,19 @@ import mujoco
 import numpy as np
 import pytest
 
+import cubli_mj
+
 from cubli_mj.params import ParamError
-from cubli_mj.robots.cubli import builder, plant, scenarios
+from cubli_mj.robots.cubli import builder, plant, conventions
 from cubli_mj.robots.cubli.plant import CubliPlant
-from cubli_mj.robots.cubli.robot import make_gains
+from cubli_mj.controllers.cubli import make_gains
 
 GENERATED = Path(__file__).resolve().parents[1] / "models" / "generated" / "cubli.xml"
 
 
 def _with_offset(params, tilt_deg, azimuth_deg=0.0):
     return params.with_overrides(
-        {"structure.com_offset": scenarios.com_offset_for_tilt(params, tilt_deg, azimuth_deg).tolist()})
+        {"structure.com_offset": conventions.com_offset_for_tilt(params, tilt_deg, azimuth_deg).tolist()})
 
 
 def test_default_is_zero_and_the_model_unchanged(cubli_params):
@@ -42,9 +44,9 @@ def test_only_the_built_structure_sees_the_offset(cubli, cubli_params):
     assert np.abs(np.delete(moved, s, axis=0)).max() == 0.0  # the wheels' inertials are where they were
     assert np.array_equal(m1.body_inertia, m0.body_inertia) and np.array_equal(m1.body_mass, m0.body_mass)
     assert np.array_equal(m1.geom_pos, m0.geom_pos)  # the drawn cube stays put
-    for check in (cubli.crosscheck, cubli.linearize):  # they compare MuJoCo with the nominal analytic model
+    for check in (cubli_mj.crosscheck, cubli_mj.linearize):  # they compare MuJoCo with the nominal analytic model
         with pytest.raises(ParamError) as info:
-            check(p)
+            check("cubli", p)
         assert "structure.com_offset" in str(info.value)
 
 
@@ -55,14 +57,14 @@ def test_offset_moves_the_static_equilibrium_by_the_tilt(cubli_params, tilt_deg,
     p = _with_offset(cubli_params.with_overrides({"friction.enabled": False}), tilt_deg, azimuth_deg)
     model = builder.compile_model(p)
     data = mujoco.MjData(model)
-    data.qpos[:4] = scenarios.q_upright()
+    data.qpos[:4] = conventions.q_upright()
     mujoco.mj_forward(model, data)
     com = data.subtree_com[model.body("cubli").id]
     assert math.degrees(math.acos(com[2] / np.linalg.norm(com))) == pytest.approx(abs(tilt_deg), abs=1e-9)
     upright_acc = np.abs(data.qacc[:3]).max()
     assert upright_acc > 1.0  # q_u is no longer an equilibrium (3.4 rad/s^2 at 4 deg)
     if azimuth_deg == 0.0:
-        data.qpos[:4] = scenarios.q_tilted(math.radians(tilt_deg))
+        data.qpos[:4] = conventions.q_tilted(math.radians(tilt_deg))
         mujoco.mj_forward(model, data)
         assert np.abs(data.qacc).max() < 1e-10  # measured 8e-15 rad/s^2 (3.4 rad/s^2 at q_u)
 
@@ -78,15 +80,15 @@ def test_nonlinear_settles_at_the_offset_equilibrium(cubli, cubli_params):
     tilt = 2.0
     p = _with_offset(cubli_params, tilt, 30.0)
     sim = cubli.make_simulation(p, cubli.make_controller("nonlinear", p))
-    sim.set_state(*scenarios.initial_state(0.0))
+    sim.set_state(*conventions.initial_state(0.0))
     traj = sim.run(10.0)
     assert not traj.diverged
-    final_tilt = math.degrees(scenarios.tilt_of(traj.qpos[-1]))
+    final_tilt = math.degrees(conventions.tilt_of(traj.qpos[-1]))
     assert final_tilt == pytest.approx(tilt, abs=2e-3)  # measured within 1e-4 deg
     g = make_gains(p, "velocity")
     P = CubliPlant.from_params(p)
     phi = math.radians(tilt)
     w_ss = (2 * g.kp * math.tan(phi / 2) + P.gravity_stiffness / P.I_tilt * math.sin(phi)) / g.kdw
     assert np.linalg.norm(traj.qvel[-1, 3:]) == pytest.approx(w_ss, rel=2e-3)  # 468.4 rad/s; measured 468.6
-    assert abs(traj.qvel[-1, 3:] @ scenarios.DIAGONAL) < 1e-3 * w_ss  # the wheel momentum is horizontal
+    assert abs(traj.qvel[-1, 3:] @ conventions.DIAGONAL) < 1e-3 * w_ss  # the wheel momentum is horizontal
     assert np.abs(traj.qvel[-1, :3]).max() < 1e-3  # at rest

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from cubli_mj import quaternion as quat
-from cubli_mj.robots.cubli import scenarios
+from cubli_mj.robots.cubli import conventions
 from cubli_mj.robots.cubli.experiments import ch8
 from cubli_mj.robots.cubli.plant import CubliPlant
-from cubli_mj.robots.cubli.robot import CONTROLLER_WHEEL_FEEDBACK, make_gains
+from cubli_mj.controllers.cubli import CONTROLLER_WHEEL_FEEDBACK, make_gains
 
 
 def simulate(controller, seconds, overrides=(), tilt_deg=ch8.START_TILT_DEG, omega=(0.0, 0.0, 0.0)):
@@ -71,7 +71,7 @@ def test_nonlinear_attitude_holds_q_ne_until_the_wheels_reach_their_speed_limit(
     r, traj, tilt = simulate("nonlinear-attitude", 5.0, ch8.Q_NE, tilt_deg=10.0)
     p = r.params
     assert p.controller.reference == "q_ne" and p.controller.reference_tilt_deg == 10.0
-    err = ch8.attitude_error_deg(traj, scenarios.q_tilted(math.radians(10.0)))
+    err = ch8.attitude_error_deg(traj, conventions.q_tilted(math.radians(10.0)))
     P = CubliPlant.from_params(p)
     # m_c g |r_c| sin(10 deg) / sqrt(2) about e_u on wheels 1, 2; the envelope leaves tau_max (1 - w/w_nl): it can
     # no longer hold once w > w_nl (1 - tau/tau_max), reached at the constant acceleration tau / I_w
@@ -136,14 +136,14 @@ def test_nonlinear_angle_drifts_with_the_yaw_angle_once_yaw_momentum_exists():
     yaw axis with H_z = (I_spin + I_w) psi_dot + I_w omega_wd conserved gives the ramp rates
     psi_dot = H_z / (I_spin + I_w - I_w k_p / k_pw) and omega_wd = -k_p psi_dot / k_pw."""
     assert ch8.YAW_RATE == 0.05
-    r, traj, _ = simulate("nonlinear-angle", 60.0, ch8.NO_FRICTION, omega=ch8.YAW_RATE * scenarios.DIAGONAL)
+    r, traj, _ = simulate("nonlinear-angle", 60.0, ch8.NO_FRICTION, omega=ch8.YAW_RATE * conventions.DIAGONAL)
     _, yaw_rate, wheel_rate = ch8.yaw_momentum_rates(r.params, r)
     late = traj.t >= 30
     yaw = np.radians(ch8.yaw_deg(traj)[late])
-    wheel_angle = traj.qpos[late, 4:] @ scenarios.DIAGONAL
+    wheel_angle = traj.qpos[late, 4:] @ conventions.DIAGONAL
     assert np.polyfit(traj.t[late], yaw, 1)[0] == pytest.approx(yaw_rate, rel=0.01)
     assert np.polyfit(traj.t[late], wheel_angle, 1)[0] == pytest.approx(wheel_rate, rel=0.01)
-    assert abs(traj.qpos[-1, 4:] @ scenarios.DIAGONAL) > 40.0  # the wheel angles keep growing (~90 rad)
+    assert abs(traj.qpos[-1, 4:] @ conventions.DIAGONAL) > 40.0  # the wheel angles keep growing (~90 rad)
 
 
 def test_linear_stabilizes_from_10_degrees_more_slowly():
@@ -170,11 +170,11 @@ def test_nonlinear_tracks_a_rotating_reference(cubli_params):
     from cubli_mj.controllers.cubli.quaternion_regulator import QuaternionRegulator
 
     rate = 0.5  # rad/s about the vertical (the body diagonal at upright)
-    q_u = scenarios.q_upright()
+    q_u = conventions.q_upright()
 
     def spinning(t):
-        q_r = quat.multiply(q_u, quat.from_axis_angle(scenarios.DIAGONAL, rate * t))
-        return tuple(q_r), tuple(rate * scenarios.DIAGONAL), (0.0, 0.0, 0.0)
+        q_r = quat.multiply(q_u, quat.from_axis_angle(conventions.DIAGONAL, rate * t))
+        return tuple(q_r), tuple(rate * conventions.DIAGONAL), (0.0, 0.0, 0.0)
 
     p = cubli_params.with_overrides({"friction.enabled": False})
     gains = make_gains(p, "velocity")
@@ -185,5 +185,5 @@ def test_nonlinear_tracks_a_rotating_reference(cubli_params):
     wheel_speed = ch8.wheel_norm(traj)[late]
     lag = 2 * np.arctan(gains.kdw * wheel_speed / (2 * gains.kp))
     assert np.allclose(err, lag, rtol=1e-3)  # 0.12 deg with the wheels at 15.6 rad/s
-    assert np.allclose(traj.qvel[late, :3] @ scenarios.DIAGONAL, rate, atol=1e-4)
+    assert np.allclose(traj.qvel[late, :3] @ conventions.DIAGONAL, rate, atol=1e-4)
     assert np.radians(ch8.tilt_deg(traj)).max() < 1e-4

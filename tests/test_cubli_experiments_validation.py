@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cubli_mj import experiments as ex
-from cubli_mj.robots.cubli import scenarios
+from cubli_mj.robots.cubli import conventions
 from cubli_mj.robots.cubli.experiments import validation
 from cubli_mj.robots.cubli.plant import CubliPlant
 from cubli_mj.robots.cubli.robot import ROBOT
@@ -65,7 +65,7 @@ def test_invariants_energy_momentum_and_the_pendulum_period():
     d = out.details
     # the kinetic energy peaks where the centre of mass hangs straight down: m g |r_c| (cos(pi - phi_u) + 1) below
     # q = identity, where r_c makes the angle pi - phi_u with the hanging direction
-    drop = plant().gravity_stiffness * (1 + math.cos(scenarios.PHI_UP))
+    drop = plant().gravity_stiffness * (1 + math.cos(conventions.PHI_UP))
     assert d["energy_drift_J"] < 1e-8 and d["max_kinetic_energy_J"] == pytest.approx(drop, rel=1e-4)
     assert d["period_s"] == pytest.approx(d["pendulum_period_s"], rel=1e-5)
     assert d["pendulum_period_s"] == pytest.approx(1.08009, abs=1e-4)
@@ -118,8 +118,8 @@ def test_dynamic_equilibria_numbers_against_the_thesis():
     from cubli_mj import quaternion as quat
 
     w = np.array(validation.THESIS_PRECESSION_OMEGA)
-    e3 = scenarios.DIAGONAL
-    Z = quat.to_matrix(scenarios.q_tilted(validation.NUTATION)).T @ np.array([0.0, 0.0, 1.0])
+    e3 = conventions.DIAGONAL
+    Z = quat.to_matrix(conventions.q_tilted(validation.NUTATION)).T @ np.array([0.0, 0.0, 1.0])
     Z_perp = Z - (Z @ e3) * e3
     N = np.cross(Z, e3) / np.linalg.norm(np.cross(Z, e3))
     dpsi = float(w @ Z_perp) / float(Z_perp @ Z_perp)

@@ -10,9 +10,9 @@ import pytest
 from cubli_mj.controllers.cubli import references
 from cubli_mj import quaternion as quat
 from cubli_mj.params import ParamError
-from cubli_mj.robots.cubli import plant, scenarios
+from cubli_mj.robots.cubli import plant, conventions
 from cubli_mj.robots.cubli.plant import CubliPlant
-from cubli_mj.robots.cubli.robot import make_gains, reference_quaternions
+from cubli_mj.controllers.cubli import make_gains, reference_quaternions
 
 
 def _omega_from_q(ref, t, h=1e-5):
@@ -23,7 +23,7 @@ def _omega_from_q(ref, t, h=1e-5):
 
 @pytest.mark.parametrize("ref", [references.min_jerk_yaw(), references.sine_yaw(),
                                  references.sine_yaw(amplitude=0.7, period=3.0),
-                                 references.min_jerk_yaw(q_base=scenarios.q_tilted(0.2))])
+                                 references.min_jerk_yaw(q_base=conventions.q_tilted(0.2))])
 def test_feedforward_is_the_exact_derivative(ref):
     times = np.concatenate([np.linspace(0.0, 26.0, 53), [5.001, 24.999, 0.013, 0.037]])
     worst_w = worst_a = 0.0
@@ -40,7 +40,7 @@ def test_feedforward_is_the_exact_derivative(ref):
     assert worst_w < 1e-6  # measured 3e-10 (min-jerk), 2e-9 (sine): the finite differences' own error
     assert worst_a < 1e-6  # measured 5e-11 (min-jerk), 4e-8 (sine)
     # the axis is the world vertical in the body frame: the body diagonal at q_u
-    assert np.allclose(references.min_jerk_yaw().axis, scenarios.DIAGONAL, atol=1e-15)
+    assert np.allclose(references.min_jerk_yaw().axis, conventions.DIAGONAL, atol=1e-15)
 
 
 def test_min_jerk_profile_ends_and_firmware_constants():
@@ -80,11 +80,11 @@ def test_min_jerk_profile_ends_and_firmware_constants():
 
 def test_reference_ends_at_the_start_attitude_after_a_full_turn():
     ref = references.min_jerk_yaw()
-    q_u = scenarios.q_upright()
+    q_u = conventions.q_upright()
     assert quat.angle_between(np.array(ref(0.0)[0]), q_u) < 1e-12
     assert quat.angle_between(np.array(ref(25.0)[0]), q_u) < 1e-7  # q_z(2 pi) o q_u = -q_u: the same attitude
     assert quat.angle_between(np.array(ref(15.0)[0]), q_u) == pytest.approx(math.pi, abs=1e-9)  # half a turn
-    assert scenarios.tilt_of(ref(15.0)[0]) < 1e-7  # about the vertical: never tilted
+    assert conventions.tilt_of(ref(15.0)[0]) < 1e-7  # about the vertical: never tilted
 
 
 def test_parameters_validate_with_one_line_errors(cubli_params):
@@ -102,7 +102,7 @@ def test_parameters_validate_with_one_line_errors(cubli_params):
 
 def _track(cubli, params, controller, seconds, tilt_deg=0.0):
     sim = cubli.make_simulation(params, cubli.make_controller(controller, params))
-    sim.set_state(*scenarios.initial_state(tilt_deg))
+    sim.set_state(*conventions.initial_state(tilt_deg))
     traj = sim.run(seconds)
     q_r = reference_quaternions(params, traj.t)
     err = np.degrees([quat.angle_between(q, r) for q, r in zip(traj.qpos[:, :4], q_r)])

@@ -10,7 +10,7 @@ import pytest
 from cubli_mj.cli import main
 from cubli_mj.disturbances import Disturbances, MotorOffset, Push, SensorOffset, parse_motor_offset, parse_push
 from cubli_mj.params import ParamError
-from cubli_mj.robots.cubli import scenarios
+from cubli_mj.robots.cubli import conventions
 from cubli_mj.robots.cubli.robot import ROBOT
 from cubli_mj.controllers.zero import ZeroTorque
 
@@ -49,7 +49,7 @@ def test_a_push_adds_exactly_its_impulse_to_the_angular_momentum(cubli_params):
     sim = ROBOT.make_simulation(params, ZeroTorque(3))
     torque = (0.3, -0.2, 0.1)
     ROBOT.apply_disturbances(sim, Disturbances(pushes=(Push(0.1, 0.05, torque),)))
-    sim.set_state(*scenarios.initial_state(5.0))
+    sim.set_state(*conventions.initial_state(5.0))
     traj = sim.run(0.3)
     before, after = _world_momentum(sim, traj, 50), _world_momentum(sim, traj, 250)
     assert np.allclose(before, 0.0, atol=1e-12)
@@ -62,7 +62,7 @@ def test_pushes_on_one_body_add_up_and_each_acts_in_its_own_window(cubli_params)
     sim = ROBOT.make_simulation(params, ZeroTorque(3))
     pushes = (Push(0.05, 0.05, (0.2, 0.0, 0.0)), Push(0.08, 0.05, (0.0, -0.1, 0.0)), Push(0.2, 0.02, (0.0, 0.0, 0.3)))
     ROBOT.apply_disturbances(sim, Disturbances(pushes=pushes))
-    sim.set_state(*scenarios.initial_state(5.0))
+    sim.set_state(*conventions.initial_state(5.0))
     traj = sim.run(0.3)
     expected = sum(p.duration * np.array(p.torque) for p in pushes)
     assert np.allclose(_world_momentum(sim, traj, 300), expected, rtol=1e-9, atol=1e-12)
@@ -71,7 +71,7 @@ def test_pushes_on_one_body_add_up_and_each_acts_in_its_own_window(cubli_params)
 def test_a_motor_offset_adds_to_the_request_within_its_window_and_the_limits(cubli_params):
     sim = ROBOT.make_simulation(cubli_params, ZeroTorque(3))
     ROBOT.apply_disturbances(sim, Disturbances(motor_offsets=(MotorOffset((0.2, 0.7, 0.0), 0.1, 0.2),)))
-    sim.set_state(*scenarios.initial_state(0.0))
+    sim.set_state(*conventions.initial_state(0.0))
     traj = sim.run(0.5)
     inside = (traj.t >= 0.1 - 1e-9) & (traj.t < 0.3 - 1e-9)
     assert np.allclose(traj.ctrl[inside, 0], 0.2) and np.allclose(traj.ctrl[~inside], 0.0)
@@ -89,7 +89,7 @@ def test_a_sensor_offset_rotates_what_the_controller_sees_only(cubli_params):
         rec = Recorder()
         sim = ROBOT.make_simulation(cubli_params, rec)
         ROBOT.apply_disturbances(sim, dist)
-        sim.set_state(*scenarios.initial_state(3.0))
+        sim.set_state(*conventions.initial_state(3.0))
         runs[name] = (rec, sim.run(0.05))
     (true_rec, true_traj), (off_rec, off_traj) = runs["true"], runs["offset"]
     assert np.array_equal(true_traj.qpos, off_traj.qpos)  # zero torque either way: the plant is unaffected

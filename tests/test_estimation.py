@@ -11,8 +11,9 @@ import pytest
 from cubli_mj import quaternion as quat
 from cubli_mj.cli import main
 from cubli_mj.robots import get_robot
-from cubli_mj.robots.cubli import scenarios
-from cubli_mj.run import estimation_errors, simulate
+from cubli_mj.robots.cubli import conventions
+from cubli_mj.run import estimation_errors
+from cubli_mj.sim import make
 from cubli_mj.sensors import AxisErrors, ImuSpec, Sensors, add_sensors, rotation_matrix
 
 CUBLI, KUGLE = get_robot("cubli"), get_robot("kugle")
@@ -21,8 +22,8 @@ CUBLI, KUGLE = get_robot("cubli"), get_robot("kugle")
 def _run(robot, controller, seconds, tilt, overrides=(), estimator="complementary", seed=0, sim=None):
     params = robot.load_params(None, overrides)
     if sim is None:
-        return simulate(robot, params, controller, seconds, tilt, seed, estimator=estimator, rerun=False,
-                        plot=False).trajectory
+        return make(robot.name, controller=controller, estimator=estimator, params=params).run(
+            seconds, tilt_deg=tilt, seed=seed).trajectory
     qpos, qvel = robot.initial_state(params, tilt, np.random.default_rng(seed))
     sim.set_state(qpos, qvel)
     return sim.run(seconds)
@@ -32,7 +33,7 @@ def _spoiled_start(robot, controller: str, estimator: str, spoil):
     """A noise-free estimated simulation whose estimator is put wrong by ``spoil(estimator)`` right after its
     start-up calibration."""
     params = robot.load_params(None, ["sensors.noise=false"])
-    sim = robot.make_estimated_simulation(params, robot.make_controller(controller, params), estimator, seed=0)
+    sim = robot.make_simulation(params, robot.make_controller(controller, params), estimator, seed=0)
     est, calibrate = sim.estimator, sim.estimator.reset
 
     def reset(held, qpos0):
@@ -50,7 +51,7 @@ def test_the_accelerometer_sees_its_sites_centripetal_and_tangential_acceleratio
     xml = add_sensors(CUBLI.mjcf_xml(cubli_params), ImuSpec("cubli", tuple(r), 1000.0), None)
     m = mujoco.MjModel.from_xml_string(xml)
     d = mujoco.MjData(m)
-    d.qpos[:4] = scenarios.q_tilted(math.radians(25.0))
+    d.qpos[:4] = conventions.q_tilted(math.radians(25.0))
     d.qvel[:] = [1.5, -2.0, 0.7, 100.0, -50.0, 30.0]
     d.ctrl[:] = [0.3, -0.2, 0.1]
     mujoco.mj_forward(m, d)
@@ -69,7 +70,7 @@ def test_the_error_model_scale_misalignment_bias_and_noise(cubli_params):
     imu = ImuSpec("cubli", (0.0, 0.0, 0.0), 100.0, AxisErrors(), errors)
     m = mujoco.MjModel.from_xml_string(add_sensors(CUBLI.mjcf_xml(cubli_params), imu, None))
     sensors = Sensors(m, imu, None, seed=3, gravity=9.81)
-    R = quat.to_matrix(scenarios.q_tilted(0.2))
+    R = quat.to_matrix(conventions.q_tilted(0.2))
     samples = np.array([sensors.static_reading(R).accel for _ in range(4000)])
     ideal = R.T @ np.array([0.0, 0.0, 9.81])
     mean = np.diag([1.02, 0.99, 1.03]) @ rotation_matrix(errors.misalignment).T @ ideal + errors.bias

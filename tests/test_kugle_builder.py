@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from cubli_mj import quaternion as quat
-from cubli_mj.robots.kugle import builder, plant
+from cubli_mj.robots.kugle import builder, conventions, plant
 from cubli_mj.robots.kugle.analytic import KugleAnalytic
 from cubli_mj.robots.kugle.crosscheck import WHEEL_INERTIA_KEYS, qacc_errors, random_states
 from cubli_mj.robots.kugle.plant import KuglePlant
@@ -212,7 +212,7 @@ def test_state_mapping_round_trips(P):
     A = KugleAnalytic(P)
     for x, _, ball in random_states(A, 5, seed=3, speed=1.0):
         qpos, qvel = builder.mujoco_state(P, x, ball)
-        np.testing.assert_allclose(builder.thesis_state(qpos, qvel), x, atol=1e-13)
+        np.testing.assert_allclose(conventions.thesis_state(qpos, qvel), x, atol=1e-13)
         # The thesis's ball rolls (4.5)/(4.6) and does not spin about z.
         w = quat.rotate(qpos[3:7], qvel[3:6])
         np.testing.assert_allclose(qvel[0:3] + np.cross(w, [0.0, 0.0, -P.r_k]), 0.0, atol=1e-13)
@@ -230,11 +230,11 @@ def test_acceleration_mapping_matches_finite_differences(model, P):
         for _ in range(n):
             mujoco.mj_integratePos(model, qp, v + 0.5 * dt * qacc, dt)
             v = v + dt * qacc
-        return builder.thesis_state(qp, v)[6:]
+        return conventions.thesis_state(qp, v)[6:]
 
     h = 1e-6
     fd = (thesis_velocity(h) - thesis_velocity(-h)) / (2 * h)
-    np.testing.assert_allclose(builder.thesis_accelerations(qpos, qvel, qacc), fd, atol=1e-7)
+    np.testing.assert_allclose(conventions.thesis_accelerations(qpos, qvel, qacc), fd, atol=1e-7)
 
 
 def test_qacc_matches_the_thesis_at_static_states(model, P):

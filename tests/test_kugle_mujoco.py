@@ -8,7 +8,7 @@ import pytest
 
 from cubli_mj.controllers.kugle.smc import euler_from_quaternion
 from cubli_mj.robots import get_robot
-from cubli_mj.robots.kugle.robot import body_quaternion
+from cubli_mj.robots.kugle.conventions import body_quaternion
 
 
 @pytest.fixture(scope="module")
@@ -88,7 +88,7 @@ def test_velocity_lqr_follows_a_velocity_reference():
     from cubli_mj.robots.kugle import builder
     from cubli_mj.robots.kugle.analytic import KugleAnalytic
     from cubli_mj.robots.kugle.plant import KuglePlant
-    from cubli_mj.robots.kugle.robot import OnThesisState
+    from cubli_mj.robots.kugle.conventions import OnThesisState
 
     robot = get_robot("kugle")
     params = robot.load_params()

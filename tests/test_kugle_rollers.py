@@ -15,7 +15,7 @@ from cubli_mj.robots import get_robot
 from cubli_mj.robots.kugle import builder, rollers
 from cubli_mj.robots.kugle.analytic import KugleAnalytic
 from cubli_mj.robots.kugle.plant import KuglePlant, load
-from cubli_mj.robots.kugle.robot import body_quaternion
+from cubli_mj.robots.kugle.conventions import body_quaternion
 
 
 @pytest.fixture(scope="module")
@@ -150,9 +150,10 @@ def smc_runs(params, plant, model):
     """SMC from (3, -3, 3) deg for 30 s on the rollers model and on the ideal model."""
     a = math.radians(3.0)
     q0 = quaternion_from_euler(a, -a, a)
-    sim = rollers.make_simulation(
-        params, rollers.on_rollers_state(SlidingModeController.from_params(params, reference=ConstantReference())),
-        model)
+    sim = get_robot("kugle").make_simulation(
+        params.with_overrides({"model.variant": "rollers"}),
+        rollers.on_rollers_state(SlidingModeController.from_params(params, reference=ConstantReference())),
+        model=model)
     sim.set_state(*rollers.initial_state(params, model, q0))
     tr = sim.run(30.0)
     robot = get_robot("kugle")
@@ -212,9 +213,10 @@ def test_smc_balances_the_rollers_model_from_the_chapter_10_start(params, model)
     """(10, -10, 10) deg for 6 s: settles like the ideal model (roll/pitch within 0.1 deg by 2 s; ideal: 0.9 s),
     the yaw overshoot past 80 deg and back; rim slip up to ~0.15 m/s while saturated."""
     a = math.radians(10.0)
-    sim = rollers.make_simulation(
-        params, rollers.on_rollers_state(SlidingModeController.from_params(params, reference=ConstantReference())),
-        model)
+    sim = get_robot("kugle").make_simulation(
+        params.with_overrides({"model.variant": "rollers"}),
+        rollers.on_rollers_state(SlidingModeController.from_params(params, reference=ConstantReference())),
+        model=model)
     sim.set_state(*rollers.initial_state(params, model, quaternion_from_euler(a, -a, a)))
     tr = sim.run(6.0)
     assert not tr.diverged, tr.divergence_reason

@@ -2,7 +2,7 @@
 the gains against (20), the Routh-Hurwitz bound (24), and Figs. 7, 8 and 11 on the MuJoCo plant with the
 controllers in the control callback at 1 kHz behind the motor limits.
 
-Everything is compared in the paper's convention (``scenarios.py``): x = [phi, theta, psi, phi', theta', psi'],
+Everything is compared in the paper's convention (``conventions.py``): x = [phi, theta, psi, phi', theta', psi'],
 tau_paper = -tau_ours, alpha' = -(omega_i + omega_wi). MuJoCo's ``ctrl`` is tau_ours.
 """
 
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from cubli_mj.controllers.pendulum6dof import lqr
 from cubli_mj.robots.pendulum6dof import experiments as pe
-from cubli_mj.robots.pendulum6dof import scenarios
+from cubli_mj.robots.pendulum6dof import conventions
 from cubli_mj.robots.pendulum6dof.lqr_report import channel_k_dot, lqr_report
 from cubli_mj.robots.pendulum6dof.plant import PendulumPlant
 from cubli_mj.robots.pendulum6dof.robot import ROBOT
@@ -161,7 +161,7 @@ def test_routh_hurwitz_bound_24(gains, params):
 
 def test_exact_linearization_15_16_and_controller_boundary(gains, params):
     """u(x, v) of (12)-(13): du/dx = 0 and du/dv = I at the origin (15)-(16), and it makes (2) linear (14).
-    The controller's MuJoCo -> paper conversion equals scenarios.paper_state (plus the phi offset), and its
+    The controller's MuJoCo -> paper conversion equals conventions.paper_state (plus the phi offset), and its
     output is tau_ours = -u_paper."""
     model = lqr.euler_model(params)
     h = 1e-6
@@ -178,9 +178,9 @@ def test_exact_linearization_15_16_and_controller_boundary(gains, params):
         v = rng.normal(size=3)
         u = model.exact_linearization(x, v)
         assert np.allclose(model.accelerations(x[:3], x[3:], u), gains.A_hat @ x + gains.B_hat @ v, atol=1e-10)
-        qpos, qvel = scenarios.initial_state(np.degrees(x[:3]), x[3:], rng.normal(scale=100.0, size=3))
+        qpos, qvel = conventions.initial_state(np.degrees(x[:3]), x[3:], rng.normal(scale=100.0, size=3))
         xm = np.array(c.paper_state(list(qpos), list(qvel)))
-        assert np.allclose(xm, scenarios.paper_state(qpos, qvel) + [math.radians(1.0), 0, 0, 0, 0, 0], atol=1e-10)
+        assert np.allclose(xm, conventions.paper_state(qpos, qvel) + [math.radians(1.0), 0, 0, 0, 0, 0], atol=1e-10)
         alpha_dot = -(qvel[:3] + qvel[3:])
         v = -gains.K @ xm + np.array(gains.wheel_gains) * alpha_dot
         assert np.allclose(c(0.0, list(qpos), list(qvel)), -model.exact_linearization(xm, v), atol=1e-12)

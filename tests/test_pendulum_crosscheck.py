@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cubli_mj.gyrostat import Gyrostat
-from cubli_mj.robots.pendulum6dof import analytic, crosscheck, scenarios
+from cubli_mj.robots.pendulum6dof import analytic, crosscheck, conventions
 from cubli_mj.robots.pendulum6dof import plant as plant_mod
 from cubli_mj.robots.pendulum6dof.analytic import EulerModel
 from cubli_mj.robots.pendulum6dof.plant import PendulumPlant
@@ -160,7 +160,7 @@ def test_wrong_torque_sign_at_the_boundary_fails(params, monkeypatch):
 # --- the paper's model against its own definitions ---------------------------------------------------------------
 def test_M_is_E_transpose_J_E(euler):
     for q, _, _ in random_paper_states(10):
-        E = scenarios.euler_rate_matrix(*q)
+        E = conventions.euler_rate_matrix(*q)
         assert np.allclose(euler.M(q), E.T @ np.diag(euler.inertia) @ E, rtol=1e-14, atol=1e-16)
         assert np.allclose(euler.J(q), -E.T, atol=1e-16)
 
@@ -245,7 +245,7 @@ def test_euler_acceleration_conversion_is_d_dt_of_the_rate_relation():
 
         def omega(t):
             q, qd = q0 + qd0 * t + 0.5 * qdd0 * t * t, qd0 + qdd0 * t
-            return scenarios.omega_from_euler_rates(q, qd)
+            return conventions.omega_from_euler_rates(q, qd)
 
         omega_dot = (omega(h) - omega(-h)) / (2 * h)
         assert np.allclose(analytic.euler_accelerations_from_omega_dot(q0, qd0, omega_dot), qdd0, atol=1e-7)

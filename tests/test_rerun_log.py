@@ -391,16 +391,18 @@ ROBOT_GROUPS = {
 
 @pytest.fixture(scope="module", params=list(ROBOT_GROUPS))
 def simulated(request, tmp_path_factory):
-    """`cubli-mj simulate ROBOT` (through cubli_mj.run.simulate) for a short run, with its model and series."""
+    """`cubli-mj simulate ROBOT` (through cubli_mj.make and Run.save) for a short run, with its model and series."""
     from pathlib import Path
 
-    from cubli_mj.run import simulate
+    from cubli_mj.sim import make
 
     robot = get_robot(request.param)
     params = robot.load_params()
     out = Path(tmp_path_factory.mktemp(request.param))
-    result = simulate(robot, params, robot.controllers[0], SIM_DURATION_S, 5.0, 0, out=out, plot=False)
-    model = robot.make_simulation(params, robot.make_controller(robot.controllers[0], params)).model
+    sim = make(request.param, params=params)
+    result = sim.run(SIM_DURATION_S, tilt_deg=5.0, seed=0)
+    result.save(out, plot=False)
+    model = sim.model
     return request.param, model, result.trajectory, robot.log_series(params, result.trajectory), out / "run.rrd"
 
 

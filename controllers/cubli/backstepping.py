@@ -25,7 +25,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from cubli_mj.robots.cubli.plant import CubliPlant
-from cubli_mj.robots.cubli.scenarios import DIAGONAL
+from cubli_mj.robots.cubli.conventions import DIAGONAL
 
 
 @dataclass(frozen=True)

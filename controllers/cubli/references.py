@@ -121,7 +121,7 @@ class YawReference:
 
     def __init__(self, profile, q_base=None, feedforward: bool = True):
         if q_base is None:
-            from cubli_mj.robots.cubli.scenarios import q_upright
+            from cubli_mj.robots.cubli.conventions import q_upright
 
             q_base = q_upright()
         b0, b1, b2, b3 = (float(v) for v in q_base)

@@ -1,7 +1,7 @@
 """LQR of the 6-DOF reaction-wheel pendulum (Bobrow & Pereira da Silva, ABCM 2015, sections 3-4), computed from
 the model in code, and the three controllers built on it.
 
-Everything here is in the paper's convention (``cubli_mj.robots.pendulum6dof.scenarios``: ours mirrored):
+Everything here is in the paper's convention (``cubli_mj.robots.pendulum6dof.conventions``: ours mirrored):
 x = [phi, theta, psi, phi', theta', psi'] (7), u = [tau_x, tau_y, tau_z] the paper's torques (tau_paper =
 -tau_ours), alpha' the paper's wheel rates (alpha'_i = -(omega_i + omega_wi), the wheels' absolute rates with
 the paper's sign). The controllers convert at the boundary: they read MuJoCo's qpos/qvel and return
@@ -249,15 +249,15 @@ class PendulumLQR:
 
     def paper_state(self, qpos, qvel) -> list:
         """x of (7) as the controller measures it (phi offset included), plain floats; the same as
-        ``scenarios.paper_state`` plus the offset."""
+        ``conventions.paper_state`` plus the offset."""
         w, qx, qy, qz = qpos[0], qpos[1], qpos[2], qpos[3]
-        # R = Rx(-phi) Ry(-theta) Rz(-psi) (scenarios.euler_from_quaternion)
+        # R = Rx(-phi) Ry(-theta) Rz(-psi) (conventions.euler_from_quaternion)
         s = 2.0 * (qx * qz + w * qy)
         s = 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
         theta = -math.asin(s)
         phi = math.atan2(2.0 * (qy * qz - w * qx), 1.0 - 2.0 * (qx * qx + qy * qy))
         psi = math.atan2(2.0 * (qx * qy - w * qz), 1.0 - 2.0 * (qy * qy + qz * qz))
-        # the paper's body rates E q' = -omega (scenarios.euler_rates_from_omega)
+        # the paper's body rates E q' = -omega (conventions.euler_rates_from_omega)
         p1, p2, p3 = -qvel[0], -qvel[1], -qvel[2]
         ct, st, cp, sp = math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
         phid = (cp * p1 + sp * p2) / ct

@@ -1,7 +1,7 @@
 """Bobrow's Lagrangian model of the Cubli in quaternion form, numpy only, with its own fixed-step RK4.
 
 This model is independent of MuJoCo: it shares only the parameter numbers (through :class:`CubliPlant`).
-State ``x = [q (4), theta_w (3), omega (3), omega_w (3)]`` in the layout of ``scenarios.py``. The dynamics are
+State ``x = [q (4), theta_w (3), omega (3), omega_w (3)]`` in the layout of ``conventions.py``. The dynamics are
 those of the generic :class:`cubli_mj.gyrostat.Gyrostat` with the Cubli's constants.
 
 Two forms, both from the Lagrangian (4.96):
@@ -33,7 +33,7 @@ import numpy as np
 
 from cubli_mj.gyrostat import Gyrostat, WheelFriction
 from cubli_mj.robots.cubli.plant import CubliPlant
-from cubli_mj.robots.cubli.scenarios import DIAGONAL
+from cubli_mj.robots.cubli.conventions import DIAGONAL
 
 #: Bobrow's Gamma (4.112)
 GAMMA = np.array([[1, 1, -1, 0], [1, -1, 0, 1], [-1, 0, -1, 1], [0, 1, 1, 1]], dtype=float)

@@ -17,8 +17,8 @@ from cubli_mj import quaternion as quat
 from cubli_mj.checks import CheckResult, match_poles
 from cubli_mj.linearize import controller_jacobian, linearize_at_rest
 from cubli_mj.mujoco_runs import simulate_open_loop, to_gyrostat_state
-from cubli_mj.params import Params
-from cubli_mj.robots.cubli import builder, scenarios
+from cubli_mj.params import ParamError, Params
+from cubli_mj.robots.cubli import builder, conventions
 from cubli_mj.robots.cubli.analytic import CubliAnalytic, thesis_open_loop_poles
 from cubli_mj.robots.cubli.eth_model import CubliETH
 from cubli_mj.robots.cubli.plant import CubliPlant
@@ -126,7 +126,7 @@ def check_eth_invariants(params: Params) -> list[CheckResult]:
     """The ETH model integrated (RK4, 1 ms, 1 s) with torques: |g| = g and the vertical momentum p_wh . g/|g|
     (conserved: the torques are internal and gravity acts through the pivot) keep their values."""
     eth = CubliETH(CubliPlant.from_params(params, friction=False))
-    x0 = eth.from_bobrow(scenarios.q_tilted(0.3), [1.0, -2.0, 0.5], [100.0, -50.0, 20.0])
+    x0 = eth.from_bobrow(conventions.q_tilted(0.3), [1.0, -2.0, 0.5], [100.0, -50.0, 20.0])
     xs = eth.simulate(x0, 1e-3, 1000, torque=lambda t, x: 0.1 * np.sin([t, 2 * t, 3 * t]))
     vertical = np.array([eth.conserved_vertical_momentum(x) for x in xs])
     g_norm = np.linalg.norm(xs[:, :3], axis=1)
@@ -158,7 +158,7 @@ def check_gravity_term(params: Params) -> CheckResult:
 def linearizations(params: Params):
     """MuJoCo's and the analytic (exact and thesis) (A, B) at upright, viscous friction as in params."""
     model = builder.compile_model(params, coulomb=False)
-    qpos = np.concatenate([scenarios.q_upright(), np.zeros(3)])
+    qpos = np.concatenate([conventions.q_upright(), np.zeros(3)])
     A_mj, B_mj = linearize_at_rest(model, qpos)
     plant = CubliPlant.from_params(params)
     A_ex, B_ex = CubliAnalytic(plant, "exact").linearization_upright()
@@ -286,13 +286,13 @@ def check_equilibria(params: Params) -> list[CheckResult]:
     def attitude_drift(q0, traj):
         return max(quat.angle_between(q0, x[0:4]) for x in traj)
 
-    q_s = scenarios.q_hanging()
+    q_s = conventions.q_hanging()
     traj = simulate_open_loop(model, data, np.concatenate([q_s, zeros]), np.zeros(6), 10.0)
     results.append(CheckResult(
         "static equilibrium q_s (4.136) held for 10 s", attitude_drift(q_s, traj), 1e-12, "rad",
         "the hanging equilibrium is stable: only rounding of the zero gravity torque moves it",
     ))
-    q_u = scenarios.q_upright()
+    q_u = conventions.q_upright()
     traj = simulate_open_loop(model, data, np.concatenate([q_u, zeros]), np.zeros(6), 2.0)
     results.append(CheckResult(
         "static equilibrium q_u (4.137) held for 2 s", attitude_drift(q_u, traj), 1e-6, "rad",
@@ -301,11 +301,11 @@ def check_equilibria(params: Params) -> list[CheckResult]:
     ))
     # single spin (4.138): 2 pi rad/s about the diagonal; wheels free and initially at rest relative to the body
     spin = 2 * math.pi
-    w0 = spin * scenarios.DIAGONAL
+    w0 = spin * conventions.DIAGONAL
     traj = simulate_open_loop(model, data, np.concatenate([q_u, zeros]), np.concatenate([w0, zeros]), 1.0)
     q_end = traj[-1, 0:4]
     # after 1 s at 2 pi rad/s about the vertical the Cubli is back at q_u; the tilt stays zero
-    tilt = max(scenarios.tilt_of(x[0:4]) for x in traj)
+    tilt = max(conventions.tilt_of(x[0:4]) for x in traj)
     results.append(CheckResult(
         "single spin (4.138): back at q_u after 1 s at 2 pi rad/s, no nutation", max(quat.angle_between(q_u, q_end), tilt),
         1e-7, "rad",
@@ -316,17 +316,17 @@ def check_equilibria(params: Params) -> list[CheckResult]:
     # steady precession (4.144)-(4.145) at nutation 10 deg, spin 20 pi rad/s (4.143), wheels not spinning in space
     theta = math.radians(10.0)
     rates = steady_precession_rates(plant.I_tilt, plant.I_spin, plant.gravity_stiffness, 20 * math.pi, theta)
-    q_ne = scenarios.q_tilted(theta)
+    q_ne = conventions.q_tilted(theta)
     up_body = quat.to_matrix(q_ne).T @ np.array([0, 0, 1.0])
     nutation_err = {}
     for name, rate in zip(("psi_1", "psi_2"), rates):
-        w = 20 * math.pi * scenarios.DIAGONAL + rate * up_body
+        w = 20 * math.pi * conventions.DIAGONAL + rate * up_body
         traj = simulate_open_loop(model, data, np.concatenate([q_ne, zeros]), np.concatenate([w, -w]), 2.0)
-        nut = np.array([scenarios.tilt_of(x[0:4]) for x in traj])
+        nut = np.array([conventions.tilt_of(x[0:4]) for x in traj])
         nutation_err[name] = float(np.max(np.abs(nut - theta)))
     w_thesis = np.array(THESIS_PRECESSION_OMEGA)
     traj = simulate_open_loop(model, data, np.concatenate([q_ne, zeros]), np.concatenate([w_thesis, -w_thesis]), 2.0)
-    nut = np.degrees([scenarios.tilt_of(x[0:4]) for x in traj])
+    nut = np.degrees([conventions.tilt_of(x[0:4]) for x in traj])
     locked = steady_precession_rates(plant.I_tilt + plant.I_w, plant.I_spin + plant.I_w, plant.gravity_stiffness,
                                      20 * math.pi, theta)
     results.append(CheckResult(
@@ -355,7 +355,7 @@ def check_open_loop_trajectory(params: Params) -> list[CheckResult]:
     """MuJoCo against the analytic RK4 from a 10 deg tilt with spinning wheels and motor torques, 0.5 s."""
     model, data = _mujoco(params)
     exact = CubliAnalytic(CubliPlant.from_params(params, friction=False), "exact")
-    qpos, qvel = scenarios.initial_state(10.0, omega=(0.2, -0.1, 0.3), wheel_rates=(100.0, -50.0, 20.0))
+    qpos, qvel = conventions.initial_state(10.0, omega=(0.2, -0.1, 0.3), wheel_rates=(100.0, -50.0, 20.0))
 
     def torque(t, x):
         return 0.2 * np.array([math.sin(4 * t), math.cos(3 * t), -math.sin(5 * t)])
@@ -380,14 +380,14 @@ def check_open_loop_trajectory(params: Params) -> list[CheckResult]:
 
 def closed_loop_poles(params: Params, controller_name: str):
     """Eigenvalues of MuJoCo's A + B K at q_u for a controller (friction off), and its designed tilt poles."""
+    from cubli_mj.controllers.cubli import CONTROLLER_WHEEL_FEEDBACK, make_controller
     from cubli_mj.controllers.cubli.gains import designed_tilt_poles
-    from cubli_mj.robots.cubli.robot import CONTROLLER_WHEEL_FEEDBACK, ROBOT
 
     p = frictionless(params)
     model = builder.compile_model(p, coulomb=False)
-    qpos = np.concatenate([scenarios.q_upright(), np.zeros(3)])
+    qpos = np.concatenate([conventions.q_upright(), np.zeros(3)])
     A, B = linearize_at_rest(model, qpos)
-    controller = ROBOT.make_controller(controller_name, p)
+    controller = make_controller(controller_name, p)
     K = controller_jacobian(controller, model, qpos)
     eig = np.linalg.eigvals(A + B @ K)
     g = controller.gains
@@ -417,7 +417,15 @@ def check_closed_loop(params: Params) -> list[CheckResult]:
     return results
 
 
+def require_nominal_com(params: Params, what: str) -> None:
+    """The cross-checks compare MuJoCo with the nominal analytic model: refuse a ``[structure] com_offset``."""
+    if any(params.structure.com_offset):
+        raise ParamError(f"{what} compares the MuJoCo model with the nominal analytic model: it needs "
+                         f"structure.com_offset = [0, 0, 0] (got {list(params.structure.com_offset)})")
+
+
 def run_all(params: Params) -> list[CheckResult]:
+    require_nominal_com(params, "crosscheck")
     return [
         check_inertia(params),
         *check_qacc(params),
@@ -434,6 +442,7 @@ def run_all(params: Params) -> list[CheckResult]:
 def linearization_report(params: Params) -> dict:
     """What ``cubli-mj linearize cubli`` prints: A, B and eigenvalues of MuJoCo, the analytic models and the
     thesis's (5.6)-(5.11), in the tangent state [delta, theta_w, omega, omega_w]."""
+    require_nominal_com(params, "linearize")
     (A_mj, B_mj), (A_ex, B_ex), (A_th, B_th), plant = linearizations(params)
     thesis = thesis_open_loop_poles(plant)
     eigs = {"mujoco": _sorted_eigs(A_mj), "analytic_exact": _sorted_eigs(A_ex), "analytic_thesis_4_124": _sorted_eigs(A_th)}

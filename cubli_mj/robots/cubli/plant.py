@@ -9,10 +9,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Mapping
 
 from cubli_mj.sensors import SENSORS_SECTION
 from cubli_mj.resources import model_file
-from cubli_mj.params import SIMULATION_SECTION, Field, ParamError, Params, Vector3Field, load_params
+from cubli_mj.params import SIMULATION_SECTION, Field, optional, ParamError, Params, Vector3Field, load_robot_params
 
 DEFAULT_PARAMS = model_file("cubli.toml")
 
@@ -26,7 +27,8 @@ SCHEMA = {
         "mass": Field(float, "kg", "positive", "structure mass m_s, Table 1"),
         "inertia_cm": Field(float, "kg m^2", "positive", "structure inertia I_sxx about its centre of mass"),
         "com_offset": Vector3Field(float, "m", "any", "offset of the built structure's centre of mass from l/2 "
-                                   "(1, 1, 1), body frame; MuJoCo model only, the controllers keep the nominal one"),
+                                   "(1, 1, 1), body frame; MuJoCo model only, the controllers keep the nominal one",
+                                   optional=True),
     },
     "wheel": {
         "mass": Field(float, "kg", "positive", "wheel mass m_w, Table 1"),
@@ -54,13 +56,13 @@ SCHEMA = {
     },
     "simulation": SIMULATION_SECTION,
     "sensors": SENSORS_SECTION,
-    "estimator": {
+    "estimator": optional({
         "l_ds": Field(float, "1/s", "nonnegative", "complementary filter gain l_ds (7.18)"),
         "l_dw": Field(float, "1/s", "positive", "wheel observer gain l_dw (7.8)"),
         "correction": Field(str, check=("geometric", "firmware"), doc="tilt-error vector of the filter"),
         "calibration_s": Field(float, "s", "positive", "start-up rest period for the gyro bias and the tilt"),
-    },
-    "controller": {
+    }),
+    "controller": optional({
         "rate_hz": Field(float, "Hz", "positive", "control rate"),
         "zeta": Field(float, "", "positive", "closed-loop damping ratio"),
         "omega_n_ratio": Field(float, "", "positive", "omega_n / omega_n0"),
@@ -78,14 +80,13 @@ SCHEMA = {
         "backstepping_beta": Field(float, "", "positive", "backstepping gain beta"),
         "backstepping_gamma": Field(float, "", "positive", "backstepping gain gamma"),
         "backstepping_delta": Field(float, "", "nonnegative", "backstepping gain delta"),
-    },
+    }),
 }
 
 
-def load(path: Path | str | None = None, overrides=()) -> Params:
+def load(path: Path | str | Mapping | None = None, overrides=()) -> Params:
     """Load and validate a Cubli parameter file (default ``models/cubli.toml``), then check physics."""
-    path = Path(path) if path is not None else DEFAULT_PARAMS
-    params = load_params("cubli", SCHEMA, path, overrides)
+    params = load_robot_params("cubli", SCHEMA, DEFAULT_PARAMS, path, overrides)
     CubliPlant.from_params(params)  # raises ParamError on physically impossible inertias
     m = params.motor
     if m.torque_limit > m.torque_constant * m.max_current * (1 + 1e-9):
@@ -150,12 +151,18 @@ class CubliPlant:
 
     @classmethod
     def from_params(cls, params: Params, friction: bool | None = None) -> "CubliPlant":
-        """Derive the constants; ``friction`` overrides ``params.friction.enabled`` (False zeroes it)."""
+        """The constants of ``params``, derived once per parameter set (:meth:`Params.derived`); ``friction``
+        overrides ``params.friction.enabled`` (False zeroes it)."""
+        on = params.friction.enabled if friction is None else friction
+        return params.derived(("CubliPlant", bool(on)), lambda p: cls._derive(p, on))
+
+    @classmethod
+    def _derive(cls, params: Params, friction: bool) -> "CubliPlant":
         s, w, f = params.structure, params.wheel, params.friction
         physical_wheel_transverse(params)  # validates the wheel (raises ParamError)
         structure_inertia_cm(params)  # validates the structure after any repair
         l = s.side_length
-        on = f.enabled if friction is None else friction
+        on = friction
         return cls(
             l=l,
             g=params.environment.gravity,
@@ -206,3 +213,7 @@ def structure_inertia_cm(params: Params) -> float:
             f"absorb the wheel inertia repair (needs > {2 * extra:g} kg m^2)"
         )
     return inertia
+
+
+#: the robot's plant-constants class (``RobotSpec.plant``)
+PLANT = CubliPlant

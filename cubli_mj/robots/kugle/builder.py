@@ -246,35 +246,3 @@ def mujoco_state(plant: KuglePlant, x, ball_quat=(1.0, 0.0, 0.0, 0.0), z=None) -
     qpos = np.concatenate([[x[0], x[1], rest_height(plant) if z is None else z], qb, q_rel])
     qvel = np.concatenate([[x[6], x[7], 0.0], w_ball_local, omega_rel])
     return qpos, qvel
-
-
-def thesis_state(qpos, qvel) -> np.ndarray:
-    """The thesis's state (5.97) of MuJoCo's (qpos, qvel): ball position and velocity, the body's world attitude
-    q = q_K' o q_rel and qd = 1/2 q o [0, ^B omega_B] (H.49). (The ball's own rotation is dropped.)"""
-    qpos, qvel = np.asarray(qpos, dtype=float), np.asarray(qvel, dtype=float)
-    qb, q_rel = qpos[3:7], qpos[7:11]
-    q = quat.multiply(qb, q_rel)
-    omega_b = quat.rotate(quat.conjugate(q_rel), qvel[3:6]) + qvel[6:9]
-    qd = 0.5 * quat.multiply(q, np.concatenate([[0.0], omega_b]))
-    return np.concatenate([qpos[0:2], q, qvel[0:2], qd])
-
-
-def thesis_accelerations(qpos, qvel, qacc) -> np.ndarray:
-    """chidd = [xdd, ydd, qdd] (5.98) of MuJoCo's qacc at (qpos, qvel).
-
-    ^B omega_B = R_rel^T w_k + omega_rel with w_k the ball's angular velocity in its own frame (free-joint qvel) and
-    d/dt R_rel^T = -[omega_rel]x R_rel^T, so ^B omega_B_dot = R_rel^T w_k_dot - omega_rel x (R_rel^T w_k) +
-    omega_rel_dot, and qdd = 1/2 qd o [0, omega_B] + 1/2 q o [0, omega_B_dot].
-    """
-    qpos, qvel, qacc = (np.asarray(a, dtype=float) for a in (qpos, qvel, qacc))
-    qb, q_rel = qpos[3:7], qpos[7:11]
-    q = quat.multiply(qb, q_rel)
-    conj = quat.conjugate(q_rel)
-    w_k_b = quat.rotate(conj, qvel[3:6])
-    omega_rel = qvel[6:9]
-    omega_b = w_k_b + omega_rel
-    domega_b = quat.rotate(conj, qacc[3:6]) - np.cross(omega_rel, w_k_b) + qacc[6:9]
-    qd = 0.5 * quat.multiply(q, np.concatenate([[0.0], omega_b]))
-    qdd = 0.5 * quat.multiply(qd, np.concatenate([[0.0], omega_b])) \
-        + 0.5 * quat.multiply(q, np.concatenate([[0.0], domega_b]))
-    return np.concatenate([qacc[0:2], qdd])

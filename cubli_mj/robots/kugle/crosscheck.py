@@ -23,7 +23,7 @@ from cubli_mj import quaternion as quat
 from cubli_mj.integrate import rk4_step
 from cubli_mj.checks import CheckResult, match_poles
 from cubli_mj.params import Params
-from cubli_mj.robots.kugle import builder
+from cubli_mj.robots.kugle import builder, conventions
 from cubli_mj.robots.kugle.analytic import STATE_NAMES, KugleAnalytic
 from cubli_mj.robots.kugle.plant import KuglePlant
 
@@ -54,7 +54,7 @@ def qacc_errors(plant: KuglePlant, model, states) -> list[tuple[float, float]]:
         mujoco.mj_forward(model, data)
         if data.ncon != 1 or not data.efc_force[0] > 0.0:
             raise RuntimeError("the ball must stay on the floor at the compared states")
-        a_mj = builder.thesis_accelerations(data.qpos, data.qvel, data.qacc)
+        a_mj = conventions.thesis_accelerations(data.qpos, data.qvel, data.qacc)
         a_th = analytic.accelerations(x, tau)
         out.append((float(np.abs(a_mj - a_th).max()), float(np.abs(a_th).max())))
     return out
@@ -149,14 +149,14 @@ def _upright(plant: KuglePlant, dx=None) -> np.ndarray:
 
 
 def mujoco_accelerations(plant: KuglePlant, model, data, x, tau) -> np.ndarray:
-    """chidd of MuJoCo's qacc (through :func:`builder.thesis_accelerations`) at the thesis state ``x``."""
+    """chidd of MuJoCo's qacc (through :func:`conventions.thesis_accelerations`) at the thesis state ``x``."""
     data.qpos[:], data.qvel[:] = builder.mujoco_state(plant, x)
     data.ctrl[:] = tau
     data.qacc_warmstart[:] = 0.0  # every evaluation from the same solver start: no history in the differences
     mujoco.mj_forward(model, data)
     if data.ncon != 1 or not data.efc_force[0] > 0.0:
         raise RuntimeError("the ball must stay on the floor at the linearization states")
-    return builder.thesis_accelerations(data.qpos, data.qvel, data.qacc)
+    return conventions.thesis_accelerations(data.qpos, data.qvel, data.qacc)
 
 
 def mujoco_linearization(params: Params, eps: float = FD_EPS) -> tuple[np.ndarray, np.ndarray]:
@@ -274,7 +274,7 @@ def linearization_report(params: Params) -> dict:
         "A's rows are [chid; chidd]: the first six are [0 I], the acceleration rows follow. The velocity columns are",
         "0 at rest in all models; MuJoCo cannot move q0, qd0 off the unit sphere (NaN there, 0 in the analytic A).",
         f"Parameters' labelling: {labelling}. (J.7)/(J.8)/(J.14) use J_bx = 4.161, J_by = 4.173 (swapped).",
-        f"MuJoCo: central differences of qacc (builder.thesis_accelerations) with eps = {FD_EPS:g}, "
+        f"MuJoCo: central differences of qacc (conventions.thesis_accelerations) with eps = {FD_EPS:g}, "
         f"torque step {FD_TORQUE:g} N m;",
         "expected error relative ~4e-5 (the soft normal contact, step-independent) + truncation ~4e-7.",
         "",
@@ -609,7 +609,7 @@ def planar_checks(params: Params) -> list[CheckResult]:
     mj = np.empty((steps + 1, 4))
     out_of_plane = 0.0
     for k in range(steps + 1):
-        xs = builder.thesis_state(data.qpos, data.qvel)
+        xs = conventions.thesis_state(data.qpos, data.qvel)
         q, qd = xs[2:6], xs[8:12]
         omega = KugleAnalytic.body_angular_velocity(xs)
         mj[k] = [xs[0], 2.0 * math.atan2(q[2], q[0]), xs[6], omega[1]]

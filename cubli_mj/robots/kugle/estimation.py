@@ -51,7 +51,7 @@ class KugleEstimator:
 
     def reset(self, held_reading, qpos0) -> None:
         from cubli_mj.controllers.kugle.qekf import heading
-        from cubli_mj.robots.kugle.robot import body_quaternion
+        from cubli_mj.robots.kugle.conventions import body_quaternion
 
         readings = [held_reading() for _ in range(self.calibration_samples)]
         gyro = np.mean([r.gyro for r in readings], axis=0)

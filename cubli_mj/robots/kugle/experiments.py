@@ -34,7 +34,8 @@ from cubli_mj.disturbances import Disturbances, Push
 from cubli_mj.robots.kugle import builder
 from cubli_mj.robots.kugle.analytic import KugleAnalytic
 from cubli_mj.robots.kugle.plant import KuglePlant
-from cubli_mj.robots.kugle.robot import ROBOT, OnThesisState, body_quaternion
+from cubli_mj.robots.kugle.conventions import OnThesisState, body_quaternion
+from cubli_mj.robots.kugle.robot import ROBOT
 
 SOURCE = "Jespersen"
 SINE = dict(amplitude=math.radians(3.0), frequency=0.5)    # §10.4 / §13.1
@@ -181,7 +182,7 @@ def scenario(controller: str, reference: str, start_deg: float, duration: float,
     name applied to models/kugle.toml) on the ``plant`` ones, tracking the :data:`REFERENCES` ``reference``
     from (a, -a, a) deg at rest. Runs are deterministic, so each is computed once per process and shared by
     the experiments and the tests that read it (do not modify the result)."""
-    base = ROBOT.load_params()
+    base = ex.base_params("kugle")
     label = f"{controller} {reference} {plant} plant from {start_deg:g} deg" + (
         f" ({model} model)" if model != "nominal" else "")
     return run_scenario(label, controller, PLANTS[plant](base), PLANTS[model](base), REFERENCES[reference](),
@@ -518,7 +519,7 @@ def ch10_sine() -> ex.Outcome:
     chg = scenario("smc", "sine", 0.0, SINE_DURATION, "changed")
     ff = scenario("smc-ff", "sine", 0.0, SINE_DURATION)
     e_n, e_c, e_ff = roll_error(nom), roll_error(chg), roll_error(ff)
-    base = ROBOT.load_params()
+    base = ex.base_params("kugle")
     predicted, *_ = roll_sine_error_prediction(base, base, nom.gains, nom.reference)
     predicted_c, rho, a_n, a_p = roll_sine_error_prediction(base, changed_plant(base), chg.gains, chg.reference)
     late = nom.t >= TRANSIENT
@@ -635,7 +636,7 @@ def ch10_com_misalignment() -> ex.Outcome:
     aligned = scenario("smc", "zero", 0.0, DRIFT_DURATION)
     both = scenario("smc", "zero", 0.0, DRIFT_DURATION, "com", "com")
     plant_only = scenario("smc", "zero", 0.0, DRIFT_DURATION, "com")
-    base = ROBOT.load_params()
+    base = ex.base_params("kugle")
     com = measured_com(base)
     delta = offset_angles(com)
     acc = steady_acceleration(both)

@@ -50,12 +50,13 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
+from typing import Mapping
 
 import numpy as np
 
 from cubli_mj.sensors import SENSORS_SECTION
 from cubli_mj.resources import model_file
-from cubli_mj.params import SIMULATION_SECTION, Field, ParamError, Params, load_params
+from cubli_mj.params import SIMULATION_SECTION, Field, optional, ParamError, Params, load_robot_params
 
 DEFAULT_PARAMS = model_file("kugle.toml")
 
@@ -109,31 +110,30 @@ SCHEMA = {
         "gravity": Field(float, "m/s^2", "nonnegative", "g, Table 2.1"),
     },
     "simulation": SIMULATION_SECTION,
-    "model": {"variant": Field(str, check=("ideal", "rollers"), doc="MuJoCo model: ideal or rollers")},
+    "model": optional({"variant": Field(str, check=("ideal", "rollers"), doc="MuJoCo model: ideal or rollers")}),
     "sensors": SENSORS_SECTION,
-    "estimator": {
+    "estimator": optional({
         "calibration_s": Field(float, "s", "positive", "start-up rest period for the gyro bias and the tilt"),
-    },
-    "controller": {
+    }),
+    "controller": optional({
         "rate_hz": Field(float, "Hz", "positive", "control rate, §7.3"),
         "smc_surface": Field(str, check=("quaternion_derivative", "angular_velocity"),
                              doc="sliding surface (8.20) or (8.15)"),
         "smc_gains": Field(str, check=("aggressive", "non_aggressive"), doc="gain set (O.1) or (O.2)"),
-    },
+    }),
 }
 
 _THESIS_INERTIA_KEYS = "inertia_x, inertia_y, inertia_z"
 _CAD_INERTIA_KEYS = "cad_inertia_xx .. cad_inertia_yz"
 
 
-def load(path: Path | str | None = None, overrides=()) -> Params:
+def load(path: Path | str | Mapping | None = None, overrides=()) -> Params:
     """Load and validate a Kugle parameter file (default ``models/kugle.toml``), then check the physics.
 
     Raises :class:`ParamError` (one line, naming the file and the key) for anything the schema rejects and for
     physically impossible values (see :meth:`KuglePlant.from_params`).
     """
-    path = Path(path) if path is not None else DEFAULT_PARAMS
-    params = load_params("kugle", SCHEMA, path, overrides)
+    params = load_robot_params("kugle", SCHEMA, DEFAULT_PARAMS, path, overrides)
     KuglePlant.from_params(params)
     steps = 1.0 / (params.controller.rate_hz * params.simulation.timestep)
     if not (steps >= 1.0 - 1e-9 and abs(steps - round(steps)) < 1e-6):
@@ -318,7 +318,12 @@ class KuglePlant:
 
     @classmethod
     def from_params(cls, params: Params) -> "KuglePlant":
-        """Derive the constants, rejecting physically impossible values with a one-line ParamError naming the key."""
+        """The constants of ``params``, derived once per parameter set (:meth:`Params.derived`), rejecting
+        physically impossible values with a one-line ParamError naming the key."""
+        return params.derived("KuglePlant", cls._derive)
+
+    @classmethod
+    def _derive(cls, params: Params) -> "KuglePlant":
         src = params.source
         ball, body, wheels, motor, fr = params.ball, params.body, params.wheels, params.motor, params.friction
 
@@ -397,3 +402,7 @@ def check_rigid_inertia(J: np.ndarray, where: str) -> np.ndarray:
             f"{where}: principal moments {shown} kg m^2 break the triangle inequality (the largest exceeds the sum "
             "of the other two): no rigid body has them")
     return moments
+
+
+#: the robot's plant-constants class (``RobotSpec.plant``)
+PLANT = KuglePlant

@@ -1,8 +1,11 @@
-"""The Kugle ballbot (Jespersen 2019) as the shared machinery sees it: the ``ideal`` MuJoCo variant under the
-sliding-mode controller, the balance LQR or the velocity LQR. (The ``rollers`` variant and the remaining
-cross-checks and scenarios of issue 4 are still to come.)
+"""The Kugle ballbot (Jespersen 2019) as the shared machinery sees it (:class:`cubli_mj.robot.RobotSpec`), in two
+MuJoCo variants (``[model] variant``): ``ideal`` (builder.py: the thesis's kinematics exactly, per-dof armature)
+and ``rollers`` (rollers.py: omniwheels with passive rollers in frictional contact, the body on its own free
+joint). Each variant is a :class:`Variant`: its model, its state conversions and what it supports. The
+controllers (``controllers/kugle/``) work on the thesis's state (5.97) and are fed through the variant's
+conversion (:class:`conventions.OnThesisState`).
 
-Layout (also in the README):
+Layout of the ideal variant (``conventions.py``; also in the README):
 
 =========  ========================================================================================
 ``qpos``   ``[x, y, z, qk_w, qk_x, qk_y, qk_z, qr_w, qr_x, qr_y, qr_z]``: the ball's free joint ``ball`` (centre
@@ -12,139 +15,130 @@ Layout (also in the README):
 ``ctrl``   ``[tau_1, tau_2, tau_3]``: output-shaft torques of the three omniwheel motors [N m] (thesis's tau_0..2)
 =========  ========================================================================================
 
-That is the ``ideal`` variant (``[model] variant``). The ``rollers`` variant (``rollers.py``) has the body on its own
-free joint and the wheels and rollers as bodies on hinges, so its qpos and qvel are longer; its runs write the
-joint names but not these labels.
-
-The body's attitude in the world is qk o qr; ``builder.thesis_state`` converts to the thesis's state (5.97).
+The rollers variant's qpos and qvel are longer; its runs write the joint names but not these labels.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
 from cubli_mj.params import ParamError, Params
 from cubli_mj.robot import RobotSpec
+from cubli_mj.robots.kugle import builder, conventions, rollers
+from cubli_mj.robots.kugle.conventions import OnThesisState
 from cubli_mj.robots.kugle.plant import KuglePlant
-
-CONTROLLERS = ("smc", "lqr", "velocity-lqr", "none")
-
-
-class OnThesisState:
-    """A Kugle controller of ``controllers/kugle/`` (which work on the thesis's state (5.97)) fed from MuJoCo's
-    state through a boundary conversion: ``builder.thesis_state`` for the ideal variant (the default),
-    ``rollers.thesis_state`` for the rollers variant."""
-
-    def __init__(self, controller, to_thesis_state=None):
-        if to_thesis_state is None:
-            from cubli_mj.robots.kugle.builder import thesis_state as to_thesis_state
-        self.controller = controller
-        self.to_thesis_state = to_thesis_state
-        self.name = controller.name
-        self.gains = controller.gains
-
-    def reset(self) -> None:
-        self.controller.reset()
-
-    def __call__(self, t, qpos, qvel):
-        return np.asarray(self.controller(t, self.to_thesis_state(qpos, qvel))).tolist()
+from cubli_mj.simulation import MotorLimits
 
 
-IDEAL_NQ = 11  # the ideal variant's qpos length; the rollers variant's is longer (its body has a free joint)
+@dataclass(frozen=True)
+class Variant:
+    """One MuJoCo model of the Kugle: how to build it, read it and start it."""
+
+    to_xml: Callable  # (params) -> MJCF text
+    compile_xml: Callable  # (xml) -> MjModel
+    thesis_state: Callable  # (qpos, qvel) -> the thesis's state (5.97)
+    body_quaternion: Callable  # (qpos) -> the body's attitude in the world
+    tilt_rad: Callable  # (qpos) -> the body's tilt [rad]
+    rest_state: Callable  # (params, q_body) -> (qpos, qvel) at rest with the body at attitude q_body
+    #: whether the variant has the sensor models (the estimators run on it) and the layout of the labels
+    sensors: bool
+    labels_fit: bool
 
 
-def body_quaternion(qpos) -> tuple[float, float, float, float]:
-    """The body's attitude in the world, in plain floats: qk o qr for the ideal variant, the body's free-joint
-    quaternion for the rollers variant (told apart by the length of qpos)."""
-    if len(qpos) != IDEAL_NQ:
-        from cubli_mj.robots.kugle.rollers import body_quaternion as rollers_body_quaternion
+def _ideal_rest_state(params: Params, q_body):
+    from cubli_mj.robots.kugle.analytic import KugleAnalytic
 
-        return rollers_body_quaternion(qpos)
-    a0, a1, a2, a3 = qpos[3], qpos[4], qpos[5], qpos[6]
-    b0, b1, b2, b3 = qpos[7], qpos[8], qpos[9], qpos[10]
-    return (a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3, a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
-            a0 * b2 + a2 * b0 + a3 * b1 - a1 * b3, a0 * b3 + a3 * b0 + a1 * b2 - a2 * b1)
+    return builder.mujoco_state(KuglePlant.from_params(params), KugleAnalytic.state(q=q_body))
 
 
-def body_tilt(qpos) -> float:
-    """Angle [rad] between the body's z axis and the world vertical."""
-    _, x, y, _ = body_quaternion(qpos)
-    return math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y))))
+def _rollers_rest_state(params: Params, q_body):
+    return rollers.initial_state(params, rollers.compile_rollers_model(params), q_body)
+
+
+def _compile_xml_string(xml: str):
+    import mujoco
+
+    return mujoco.MjModel.from_xml_string(xml)
+
+
+VARIANTS = {
+    "ideal": Variant(builder.to_xml, builder.model_from_xml, conventions.thesis_state, conventions.body_quaternion,
+                     conventions.body_tilt, _ideal_rest_state, sensors=True, labels_fit=True),
+    "rollers": Variant(rollers.to_xml, _compile_xml_string, rollers.thesis_state, rollers.body_quaternion,
+                       rollers.body_tilt, _rollers_rest_state, sensors=False, labels_fit=False),
+}
+
+
+def variant(params: Params) -> Variant:
+    return VARIANTS[params.model.variant]
 
 
 class KugleSpec(RobotSpec):
     name = "kugle"
+    title = "the Kugle ballbot of Jespersen's thesis: a body balancing on a ball through three omniwheels"
     package = "cubli_mj.robots.kugle"
-    controllers = CONTROLLERS
     default_duration_s = 5.0
     default_tilt_deg = 10.0  # Ch. 10: (roll, pitch, yaw) = (10, -10, 10) deg
+    tilt_meaning = "(roll, pitch, yaw) = (DEG, -DEG, DEG) as in Ch. 10, at rest"
+    # The LQRs fall from Ch. 10's start behind the 1.6 N m motors (the balance LQR from 10 deg, the velocity LQR
+    # from 6 deg; the same on the thesis's own equations); these starts are inside their regions with a margin.
+    controller_start_tilt_deg = {"lqr": 5.0, "velocity-lqr": 3.0}
     formats = ("mjcf",)
-    qpos_labels = ("x", "y", "z", "qk_w", "qk_x", "qk_y", "qk_z", "qr_w", "qr_x", "qr_y", "qr_z")
-    qvel_labels = ("vx", "vy", "vz", "wk_x", "wk_y", "wk_z", "w_x", "w_y", "w_z")
-    ctrl_labels = ("tau_1", "tau_2", "tau_3")
+    qpos_labels = conventions.QPOS_LABELS
+    qvel_labels = conventions.QVEL_LABELS
+    ctrl_labels = conventions.CTRL_LABELS
     main_body = "body"
+    estimated_velocities = ("ball velocity", "m/s", slice(0, 2))
 
     def urdf_xml(self, params: Params) -> str:
         raise ParamError("the kugle has no URDF export: its ball-floor contact and omniwheel coupling have no URDF "
                          "form (use --format mjcf)")
 
     def mjcf_xml(self, params: Params) -> str:
-        if params.model.variant == "rollers":
-            from cubli_mj.robots.kugle import rollers
+        return variant(params).to_xml(params)
 
-            return rollers.to_xml(params)
-        return super().mjcf_xml(params)
+    def compile_xml(self, xml: str, params: Params):
+        return variant(params).compile_xml(xml)
 
     def model_from_file(self, path):
-        from cubli_mj.robots.kugle import builder
-
         return builder.model_from_path(path)
 
+    def build_model(self, params: Params, with_sensors: bool = False):
+        if with_sensors and not variant(params).sensors:
+            raise ParamError(f"model.variant = {params.model.variant!r} has no sensor models (the estimators run on "
+                             "'ideal')")
+        return super().build_model(params, with_sensors)
+
+    def motor_limits(self, params: Params) -> MotorLimits:
+        plant = KuglePlant.from_params(params)
+        return MotorLimits(plant.tau_limit, plant.omega_w_max)
+
+    def tilt_function(self, params: Params):
+        return variant(params).tilt_rad
+
+    def labels_fit(self, params: Params) -> bool:
+        return variant(params).labels_fit
+
     def make_controller(self, name: str, params: Params):
-        from cubli_mj.controllers.kugle.lqr import BalanceLQR, VelocityLQR
-        from cubli_mj.controllers.kugle.smc import ConstantReference, SlidingModeController
-        from cubli_mj.controllers.zero import ZeroTorque
-
-        self.check_controller(name)
-        if name == "none":
-            return ZeroTorque(3)
-        rate = params.controller.rate_hz
-        if name == "lqr":
-            controller = BalanceLQR(KuglePlant.from_params(params), rate_hz=rate)
-        elif name == "velocity-lqr":  # station keeping: zero velocity command, position latched
-            controller = VelocityLQR(KuglePlant.from_params(params), rate_hz=rate)
-        else:
-            controller = SlidingModeController.from_params(params, reference=ConstantReference())
-        if params.model.variant == "rollers":
-            from cubli_mj.robots.kugle.rollers import thesis_state
-
-            return OnThesisState(controller, thesis_state)
-        return OnThesisState(controller)
+        return OnThesisState(super().make_controller(name, params), variant(params).thesis_state)
 
     def initial_state(self, params: Params, tilt_deg: float, rng: np.random.Generator):
         """At rest with (roll, pitch, yaw) = (DEG, -DEG, DEG) as in Ch. 10; deterministic."""
         from cubli_mj.controllers.kugle.smc import quaternion_from_euler
-        from cubli_mj.robots.kugle import builder
-        from cubli_mj.robots.kugle.analytic import KugleAnalytic
 
         a = math.radians(tilt_deg)
-        q = quaternion_from_euler(a, -a, a)
-        if params.model.variant == "rollers":
-            from cubli_mj.robots.kugle import rollers
-
-            return rollers.initial_state(params, rollers.compile_rollers_model(params), q)
-        return builder.mujoco_state(KuglePlant.from_params(params), KugleAnalytic.state(q=q))
+        return variant(params).rest_state(params, quaternion_from_euler(a, -a, a))
 
     def tilt_rad(self, qpos) -> float:
-        return body_tilt(qpos)
-
-    estimators = ("qekf", "qekf+vekf")
-    estimated_velocities = ("ball velocity", "m/s", slice(0, 2))
+        """The ideal variant's tilt (:meth:`tilt_function` gives each variant's)."""
+        return conventions.body_tilt(qpos)
 
     def body_quaternion(self, qpos) -> np.ndarray:
-        return np.array(body_quaternion(qpos))
+        return np.array(conventions.body_quaternion(qpos))
 
     def sensor_specs(self, params: Params):
         from cubli_mj import sensors
@@ -156,9 +150,6 @@ class KugleSpec(RobotSpec):
         from cubli_mj.robots.kugle.estimation import KugleEstimator
 
         self.check_estimator(name)
-        if params.model.variant == "rollers":
-            raise ParamError("model.variant = 'rollers': the estimators run on the ideal variant only (the rollers "
-                             "variant's body has its own free joint)")
         if name == "qekf+vekf" and params.sensors.wheel_measures != "angle":
             raise ParamError(f"sensors.wheel_measures = {params.sensors.wheel_measures!r}: the VEKF reads encoder "
                              "angles ('angle')")
@@ -166,44 +157,10 @@ class KugleSpec(RobotSpec):
         return KugleEstimator(name, KuglePlant.from_params(params), dt,
                               max(1, round(params.estimator.calibration_s / dt)), params.sensors.wheel_resolution)
 
-    def make_simulation(self, params: Params, controller, with_sensors: bool = False):
-        from cubli_mj.robots.kugle import builder
-        from cubli_mj.simulation import MotorLimits, Simulation
-
-        if params.model.variant == "rollers":
-            from cubli_mj.robots.kugle import rollers
-
-            if with_sensors:
-                raise ParamError("model.variant = 'rollers' has no sensor models (the estimators run on 'ideal')")
-            return rollers.make_simulation(params, controller)
-        plant = KuglePlant.from_params(params)
-        xml = builder.to_xml(params)
-        if with_sensors:
-            from cubli_mj import sensors
-
-            xml = sensors.add_sensors(xml, *self.sensor_specs(params))
-        return Simulation(
-            builder.model_from_xml(xml), controller, MotorLimits(plant.tau_limit, plant.omega_w_max),
-            control_rate_hz=params.controller.rate_hz,
-            record_rate_hz=params.simulation.record_rate_hz,
-            tilt_rad=body_tilt,
-            divergence_tilt_rad=math.radians(params.simulation.divergence_tilt_deg),
-        )
-
-    def crosscheck(self, params: Params) -> list:
-        from cubli_mj.robots.kugle import crosscheck
-
-        return crosscheck.run_all(params)
-
-    def linearize(self, params: Params) -> dict:
-        from cubli_mj.robots.kugle import crosscheck
-
-        return crosscheck.linearization_report(params)
-
     def summary_details(self, params: Params, trajectory) -> dict:
         from cubli_mj.controllers.kugle.smc import euler_from_quaternion
 
-        rpy = np.degrees(euler_from_quaternion(body_quaternion(trajectory.qpos[-1])))
+        rpy = np.degrees(euler_from_quaternion(variant(params).body_quaternion(trajectory.qpos[-1])))
         return {"final_roll_pitch_yaw_deg": [float(v) for v in rpy],
                 "final_ball_position_m": [float(v) for v in trajectory.qpos[-1, :2]],
                 "smc_surface": params.controller.smc_surface, "smc_gains": params.controller.smc_gains}
@@ -211,8 +168,9 @@ class KugleSpec(RobotSpec):
     def log_series(self, params: Params, trajectory) -> dict:
         from cubli_mj.controllers.kugle.smc import euler_from_quaternion
 
-        rpy = np.degrees([euler_from_quaternion(body_quaternion(q)) for q in trajectory.qpos])
-        tilt = np.degrees([body_tilt(q) for q in trajectory.qpos])
+        v = variant(params)
+        rpy = np.degrees([euler_from_quaternion(v.body_quaternion(q)) for q in trajectory.qpos])
+        tilt = np.degrees([v.tilt_rad(q) for q in trajectory.qpos])
         return {
             "tilt [deg]": {"tilt": tilt},
             "roll, pitch, yaw [deg]": {n: rpy[:, k] for k, n in enumerate(("roll", "pitch", "yaw"))},

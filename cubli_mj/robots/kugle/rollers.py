@@ -71,6 +71,7 @@ from cubli_mj import quaternion as quat
 from cubli_mj.mjcf_util import mjcf
 from cubli_mj.params import Params
 from cubli_mj.robots.kugle import builder
+from cubli_mj.robots.kugle.conventions import OnThesisState
 from cubli_mj.robots.kugle.plant import KuglePlant
 
 VARIANT = "rollers"
@@ -328,19 +329,5 @@ def initial_state(params: Params, model, q_body, ball_quat=(1.0, 0.0, 0.0, 0.0))
 
 
 def on_rollers_state(controller):
-    """A Kugle controller of ``controllers/kugle/`` fed from this model's state (see robot.OnThesisState)."""
-    from cubli_mj.robots.kugle.robot import OnThesisState
-
+    """A Kugle controller of ``controllers/kugle/`` fed from this model's state (see conventions.OnThesisState)."""
     return OnThesisState(controller, thesis_state)
-
-
-def make_simulation(params: Params, controller, model=None):
-    """A :class:`cubli_mj.simulation.Simulation` of the rollers model under ``controller`` (from :func:`on_rollers_state`)."""
-    from cubli_mj.simulation import MotorLimits, Simulation
-
-    plant = KuglePlant.from_params(params)
-    model = compile_rollers_model(params) if model is None else model
-    return Simulation(
-        model, controller, MotorLimits(plant.tau_limit, plant.omega_w_max),
-        control_rate_hz=params.controller.rate_hz, record_rate_hz=params.simulation.record_rate_hz,
-        tilt_rad=body_tilt, divergence_tilt_rad=math.radians(params.simulation.divergence_tilt_deg))

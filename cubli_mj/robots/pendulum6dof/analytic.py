@@ -13,7 +13,7 @@ O, docs/errata.md P1) with the MuJoCo model.
 
 ``EulerModel(plant)``
     The paper's (1) in the form (2), ``M(q) q'' + L(q, q') + K(q) = J(q) u``, q = (phi, theta, psi), u = (tau_x,
-    tau_y, tau_z), all in the *paper's* convention (``scenarios.py``: its angles are minus the right-handed
+    tau_y, tau_z), all in the *paper's* convention (``conventions.py``: its angles are minus the right-handed
     intrinsic x-y-z angles, its body rates E q' are -omega, tau_paper = -tau_ours, its wheel angle alpha is minus
     the wheel's absolute angle). (1) is exactly the Lagrange equations of the rigid body of inertia
     J = diag(J_x, J_x, J_z) (wheels included) under gravity, with generalized force Q = -E^T tau_paper::
@@ -59,7 +59,7 @@ import numpy as np
 
 from cubli_mj.gyrostat import Gyrostat
 from cubli_mj.robots.pendulum6dof.plant import PendulumPlant
-from cubli_mj.robots.pendulum6dof.scenarios import euler_rate_matrix
+from cubli_mj.robots.pendulum6dof.conventions import euler_rate_matrix
 
 
 def newton_euler(plant: PendulumPlant) -> Gyrostat:

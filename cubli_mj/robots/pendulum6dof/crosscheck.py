@@ -2,7 +2,7 @@
 paper's Euler-angle model (1)-(16) of ``analytic.py``. ``cubli-mj crosscheck pendulum6dof`` runs :func:`run_all`.
 
 Conventions are converted explicitly at the boundary: MuJoCo's state goes to the paper's through
-``scenarios.paper_state`` (angles and Euler rates), MuJoCo's body acceleration omega' to Euler accelerations
+``conventions.paper_state`` (angles and Euler rates), MuJoCo's body acceleration omega' to Euler accelerations
 through d/dt of omega = -E q' (``analytic.euler_accelerations_from_omega_dot``), motor torques through
 tau_paper = -ctrl, and the wheels through alpha = -(absolute wheel angle). The model has no friction (the paper
 has none, footnote 2). Each check states its tolerance and the reason for it.
@@ -22,7 +22,7 @@ from cubli_mj.checks import CheckResult, match_poles
 from cubli_mj.linearize import controller_jacobian, linearize_at_rest
 from cubli_mj.mujoco_runs import simulate_open_loop, to_gyrostat_state
 from cubli_mj.params import Params
-from cubli_mj.robots.pendulum6dof import builder, scenarios
+from cubli_mj.robots.pendulum6dof import builder, conventions
 from cubli_mj.robots.pendulum6dof.analytic import (EulerModel, euler_accelerations_from_omega_dot,
                                                    newton_euler)
 from cubli_mj.robots.pendulum6dof.plant import PendulumPlant
@@ -52,7 +52,7 @@ def random_states(params: Params, n: int = N_STATES, seed: int = SEED):
     w_max, tau_max = params.motor.no_load_speed, params.motor.torque_limit
     for _ in range(n):
         angles = (rng.uniform(-math.pi, math.pi), rng.uniform(-MAX_THETA, MAX_THETA), rng.uniform(-math.pi, math.pi))
-        qpos = np.concatenate([scenarios.quaternion_from_euler(*angles), rng.uniform(-math.pi, math.pi, size=3)])
+        qpos = np.concatenate([conventions.quaternion_from_euler(*angles), rng.uniform(-math.pi, math.pi, size=3)])
         qvel = np.concatenate([rng.normal(scale=3.0, size=3), rng.uniform(-w_max, w_max, size=3)])
         yield qpos, qvel, rng.uniform(-tau_max, tau_max, size=3)
 
@@ -115,7 +115,7 @@ def euler_comparison(params: Params, plant: PendulumPlant | None = None) -> dict
     identity = wheel_identity = 0.0
     rel, rel_rest, ratio, crossover = [], [], [], []
     for qpos, qvel, ctrl in random_states(params):
-        x = scenarios.paper_state(qpos, qvel)  # boundary: angles and Euler rates
+        x = conventions.paper_state(qpos, qvel)  # boundary: angles and Euler rates
         q, qd, u = x[0:3], x[3:6], -np.asarray(ctrl)  # boundary: tau_paper = -tau
         mj = qacc_of(model, data, qpos, qvel, ctrl)
         qdd_mj = euler_accelerations_from_omega_dot(q, qd, mj[0:3])
@@ -163,7 +163,7 @@ def check_euler_model(params: Params) -> list[CheckResult]:
     euler = EulerModel(plant_of(params))
     worst5 = 0.0
     for qpos, qvel, ctrl in random_states(params):
-        x = scenarios.paper_state(qpos, qvel)
+        x = conventions.paper_state(qpos, qvel)
         a2 = euler.accelerations(x[0:3], x[3:6], -ctrl)
         a5 = euler.explicit_form_5(x[0:3], x[3:6], -ctrl)
         worst5 = max(worst5, float(np.max(np.abs(a5 - a2)) / np.max(np.abs(a2))))
@@ -180,7 +180,7 @@ def check_euler_model(params: Params) -> list[CheckResult]:
         CheckResult(
             f"(1)'s wheel rows J_r alpha'' = tau = MuJoCo's absolute wheel accelerations, {N_STATES} states",
             c["wheel_identity"], 1e-10, "relative",
-            "alpha is minus the absolute wheel angle (scenarios.py), and the axial Euler equation of a symmetric wheel "
+            "alpha is minus the absolute wheel angle (conventions.py), and the axial Euler equation of a symmetric wheel "
             "J_r (w' + w_w') = tau is exact: MuJoCo's qacc rows added, rounding only",
         ),
         CheckResult(
@@ -316,8 +316,8 @@ def simulate_paper(euler: EulerModel, x0_mj: np.ndarray, dt: float, steps: int, 
     """RK4 of the paper's (1) with its wheel rows, started from a gyrostat-layout state and returned in that
     layout (boundary conversions both ways); ``torque(t, x)`` in our convention, held over each step."""
     q0, omega, omega_w = x0_mj[0:4], x0_mj[7:10], x0_mj[10:13]
-    angles = np.array(scenarios.euler_from_quaternion(q0))
-    s = np.concatenate([angles, scenarios.euler_rates_from_omega(angles, omega), -(omega + omega_w)])  # [q, q', alpha']
+    angles = np.array(conventions.euler_from_quaternion(q0))
+    s = np.concatenate([angles, conventions.euler_rates_from_omega(angles, omega), -(omega + omega_w)])  # [q, q', alpha']
 
     def f(s, u):
         return np.concatenate([s[3:6], euler.accelerations(s[0:3], s[3:6], u), euler.wheel_accelerations(u)])
@@ -325,8 +325,8 @@ def simulate_paper(euler: EulerModel, x0_mj: np.ndarray, dt: float, steps: int, 
     out = np.empty((steps + 1, 13))
 
     def to_mj(s):
-        w = scenarios.omega_from_euler_rates(s[0:3], s[3:6])
-        return np.concatenate([scenarios.quaternion_from_euler(*s[0:3]), np.zeros(3), w, -s[6:9] - w])
+        w = conventions.omega_from_euler_rates(s[0:3], s[3:6])
+        return np.concatenate([conventions.quaternion_from_euler(*s[0:3]), np.zeros(3), w, -s[6:9] - w])
 
     out[0] = to_mj(s)
     for k in range(steps):
@@ -343,7 +343,7 @@ def check_invariants(params: Params) -> list[CheckResult]:
     exact = newton_euler(plant_of(params))
     dt, seconds = model.opt.timestep, 10.0
     # from ~25 deg of tilt with body rates and spinning wheels: it falls and swings through the hanging position
-    qpos, qvel = scenarios.initial_state((20.0, -15.0, 10.0), rates=(0.5, -0.3, 1.0), wheel_rates=(30.0, -20.0, 10.0))
+    qpos, qvel = conventions.initial_state((20.0, -15.0, 10.0), rates=(0.5, -0.3, 1.0), wheel_rates=(30.0, -20.0, 10.0))
     x0 = to_gyrostat_state(qpos, qvel)
     for label, traj in (("MuJoCo", simulate_open_loop(model, data, qpos, qvel, seconds)),
                         ("Newton-Euler", exact.simulate(x0, dt, int(round(seconds / dt))))):
@@ -401,7 +401,7 @@ def check_open_loop_trajectory(params: Params) -> list[CheckResult]:
     model, data = _mujoco(params)
     plant = plant_of(params)
     exact = newton_euler(plant)
-    qpos, qvel = scenarios.initial_state((10.0, 5.0, 0.0), rates=(0.2, -0.1, 0.3), wheel_rates=(300.0, -200.0, 100.0))
+    qpos, qvel = conventions.initial_state((10.0, 5.0, 0.0), rates=(0.2, -0.1, 0.3), wheel_rates=(300.0, -200.0, 100.0))
 
     def torque(t, x):
         return 0.2 * np.array([math.sin(4 * t), math.cos(3 * t), -math.sin(5 * t)])

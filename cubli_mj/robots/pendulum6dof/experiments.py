@@ -1,7 +1,7 @@
 """Bobrow & Pereira da Silva, *6 DOF reaction wheel pendulum* (ABCM 2015, seed 003), section 4: the closed-loop
 simulations of Figs. 7, 8 and 11, and the domain of stability the abstract claims, on the MuJoCo pendulum.
 
-Every comparison is in the paper's convention (``scenarios.py``, docs/errata.md P3): x = [phi, theta, psi,
+Every comparison is in the paper's convention (``conventions.py``, docs/errata.md P3): x = [phi, theta, psi,
 phi', theta', psi'], tau_paper = -ctrl, and the wheels' rates alpha' = -(omega_i + omega_wi) (absolute, the
 paper's sign). The paper's figures were lost in the text conversion, so only what its text says about them is
 checked; the curves' shapes are reported as measured.
@@ -24,7 +24,7 @@ import scipy.optimize
 
 from cubli_mj import experiments as ex
 from cubli_mj.disturbances import Disturbances, SensorOffset
-from cubli_mj.robots.pendulum6dof import scenarios
+from cubli_mj.robots.pendulum6dof import conventions
 from cubli_mj.run import settling_time
 
 ROBOT_NAME = "pendulum6dof"
@@ -49,7 +49,7 @@ def phi_error() -> Disturbances:
 
 def paper_series(traj) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(x (N, 6), tau (N, 3), alpha' (N, 3)) of a trajectory, in the paper's convention (module docstring)."""
-    x = np.array([scenarios.paper_state(qp, qv) for qp, qv in zip(traj.qpos, traj.qvel)])
+    x = np.array([conventions.paper_state(qp, qv) for qp, qv in zip(traj.qpos, traj.qvel)])
     return x, -traj.ctrl, -(traj.qvel[:, :3] + traj.qvel[:, 3:])
 
 
@@ -462,7 +462,7 @@ def recovers(params, controller: str, tilt_deg: float, duration: float = RECOVER
     if traj.diverged or not settle:
         return not traj.diverged
     last = traj.t >= traj.t[-1] - 1.0
-    angles = np.array([scenarios.euler_from_quaternion(q) for q in traj.qpos[last, :4]])
+    angles = np.array([conventions.euler_from_quaternion(q) for q in traj.qpos[last, :4]])
     return bool(np.abs(angles).max() < math.radians(BAND_DEG))
 
 
@@ -488,13 +488,13 @@ def recovery_limit() -> ex.Outcome:
     under three sets of limits (:data:`RECOVERY_LIMITS`)."""
     from cubli_mj.robots.pendulum6dof.robot import ROBOT
 
-    base = ROBOT.load_params()
+    base = ex.base_params("pendulum6dof")
     limits = {}
     for name, (overrides, (lo, hi)) in RECOVERY_LIMITS.items():
-        params = ROBOT.load_params(None, overrides)
+        params = ex.base_params("pendulum6dof", overrides)
         limits[name] = {c: largest_recovered_tilt(params, c, lo, hi) for c in ("lqr", "lqr-exact")}
     # the paper's idealization again, counting only falls: a slow recovery is still inside the domain
-    free = ROBOT.load_params(None, RECOVERY_LIMITS["no limits"][0])
+    free = ex.base_params("pendulum6dof", RECOVERY_LIMITS["no limits"][0])
     lo, hi = RECOVERY_LIMITS["no limits"][1]
     no_fall = {c: largest_recovered_tilt(free, c, lo, hi, settle=False) for c in ("lqr", "lqr-exact")}
     # one run at each controller's last recovered tilt under the paper's idealization, for the log and figure

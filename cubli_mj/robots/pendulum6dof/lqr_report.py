@@ -2,7 +2,7 @@
 (20), the decoupled channels (21)-(23), the Routh-Hurwitz bounds (24) and the chosen wheel gains, and the
 closed-loop eigenvalues of the linear design (``controllers.pendulum6dof.lqr`` explains the design).
 
-Everything is in the paper's convention (``scenarios.py``): x = [phi, theta, psi, phi', theta', psi'], u = v = -K x
+Everything is in the paper's convention (``conventions.py``): x = [phi, theta, psi, phi', theta', psi'], u = v = -K x
 with u the paper's torques (tau_paper = -tau_ours).
 """
 
@@ -66,7 +66,7 @@ def lqr_report(params: Params) -> dict:
     ]
     return {
         "robot": "pendulum6dof",
-        "convention": "paper's (scenarios.py): x = [phi, theta, psi, phi', theta', psi'], u = v = -K x, "
+        "convention": "paper's (conventions.py): x = [phi, theta, psi, phi', theta', psi'], u = v = -K x, "
                       "tau_paper = -tau_ours, alpha' = -(omega_i + omega_wi)",
         "design": "standard linearization (9) of the EulerModel, LQR with Q = C^T C (angles), R = I (19)",
         "A": gains.A.tolist(),

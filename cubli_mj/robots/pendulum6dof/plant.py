@@ -11,11 +11,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Mapping
 
 import numpy as np
 
 from cubli_mj.resources import model_file
-from cubli_mj.params import SIMULATION_SECTION, Field, ParamError, Params, load_params
+from cubli_mj.params import SIMULATION_SECTION, Field, optional, ParamError, Params, load_robot_params
 
 DEFAULT_PARAMS = model_file("pendulum6dof.toml")
 
@@ -44,11 +45,11 @@ SCHEMA = {
     },
     "environment": {"gravity": Field(float, "m/s^2", "nonnegative", "g, footnote 3")},
     "simulation": SIMULATION_SECTION,
-    "controller": {
+    "controller": optional({
         "rate_hz": Field(float, "Hz", "positive", "control rate"),
         "wheel_gain_fraction": Field(float, "", "nonnegative", "wheel-speed gain / Routh-Hurwitz bound (24)"),
         "phi_sensor_offset_deg": Field(float, "deg", "any", "additive error on the phi measurement"),
-    },
+    }),
 }
 
 
@@ -83,6 +84,11 @@ class PendulumPlant:
 
     @classmethod
     def from_params(cls, params: Params) -> "PendulumPlant":
+        """The constants of ``params``, derived once per parameter set (:meth:`Params.derived`)."""
+        return params.derived("PendulumPlant", cls._derive)
+
+    @classmethod
+    def _derive(cls, params: Params) -> "PendulumPlant":
         structure_properties(params)  # raises ParamError if no rigid structure fits
         p = params.pendulum
         return cls(m=p.mass, g=params.environment.gravity, z_G=p.com_height, J_x=inertia_about_pivot(params),
@@ -134,8 +140,12 @@ def structure_properties(params: Params) -> tuple[float, float, np.ndarray]:
     return m_s, z_s, np.array([I_x, I_x, I_z])
 
 
-def load(path: Path | str | None = None, overrides=()) -> Params:
+def load(path: Path | str | Mapping | None = None, overrides=()) -> Params:
     """Load and validate a pendulum parameter file (default ``models/pendulum6dof.toml``)."""
-    params = load_params("pendulum6dof", SCHEMA, Path(path) if path is not None else DEFAULT_PARAMS, overrides)
+    params = load_robot_params("pendulum6dof", SCHEMA, DEFAULT_PARAMS, path, overrides)
     PendulumPlant.from_params(params)
     return params
+
+
+#: the robot's plant-constants class (``RobotSpec.plant``)
+PLANT = PendulumPlant

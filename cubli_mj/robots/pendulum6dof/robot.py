@@ -8,81 +8,42 @@ Layout (also in the README):
 ``qvel``   ``[omega_x, omega_y, omega_z, omega_1, omega_2, omega_3]``: body angular velocity in the body frame,
            then the wheel rates relative to the body [rad/s]
 ``ctrl``   ``[tau_1, tau_2, tau_3]``: motor torque on wheel i (axes x, y, z at P) [N m]; the reaction acts on
-           the body. The paper's tau has the opposite sign (``scenarios.py``).
+           the body. The paper's tau has the opposite sign (``conventions.py``).
 =========  ========================================================================================
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from cubli_mj.params import Params
 from cubli_mj.robot import PIVOT_AND_THREE_WHEELS, RobotSpec
-from cubli_mj.robots.pendulum6dof import scenarios
+from cubli_mj.robots.pendulum6dof import conventions
 
-CONTROLLERS = ("lqr-exact-wheels", "lqr-exact", "lqr", "none")
 
 
 class PendulumSpec(RobotSpec):
     name = "pendulum6dof"
+    title = ("the 6-DOF reaction-wheel pendulum of Bobrow & Pereira da Silva: a pendulum on a ball joint with "
+             "three wheels at its top")
     package = "cubli_mj.robots.pendulum6dof"
     qpos_labels, qvel_labels = PIVOT_AND_THREE_WHEELS["qpos_labels"], PIVOT_AND_THREE_WHEELS["qvel_labels"]
     ctrl_labels = PIVOT_AND_THREE_WHEELS["ctrl_labels"]
     main_body = "pendulum"
     attitude_is_pivot_ball = True
-    controllers = CONTROLLERS
     default_duration_s = 5.0
     default_tilt_deg = 5.0  # Fig. 7: phi = theta = psi = 5 deg
-
-    def make_controller(self, name: str, params: Params):
-        from cubli_mj.controllers.pendulum6dof.lqr import make_controller
-        from cubli_mj.controllers.zero import ZeroTorque
-
-        self.check_controller(name)
-        if name == "none":
-            return ZeroTorque(3)
-        return make_controller(name, params)
+    tilt_meaning = "phi = theta = psi = DEG (the paper's Euler angles, Fig. 7), at rest"
 
     def initial_state(self, params: Params, tilt_deg: float, rng: np.random.Generator):
         """--tilt DEG sets phi = theta = psi = DEG, at rest (Fig. 7 uses 5 deg); deterministic."""
-        return scenarios.initial_state((tilt_deg, tilt_deg, tilt_deg))
+        return conventions.initial_state((tilt_deg, tilt_deg, tilt_deg))
 
     def tilt_rad(self, qpos) -> float:
-        return scenarios.tilt_of(qpos)
-
-    def make_simulation(self, params: Params, controller):
-        from cubli_mj.robots.pendulum6dof import builder
-        from cubli_mj.simulation import MotorLimits, Simulation
-
-        limits = MotorLimits(params.motor.torque_limit, params.motor.no_load_speed)
-        return Simulation(
-            builder.compile_model(params), controller, limits,
-            control_rate_hz=params.controller.rate_hz,
-            record_rate_hz=params.simulation.record_rate_hz,
-            tilt_rad=scenarios.tilt_of,
-            divergence_tilt_rad=math.radians(params.simulation.divergence_tilt_deg),
-        )
-
-    def crosscheck(self, params: Params) -> list:
-        from cubli_mj.robots.pendulum6dof import crosscheck
-
-        return crosscheck.run_all(params)
-
-    def linearize(self, params: Params) -> dict:
-        from cubli_mj.robots.pendulum6dof import crosscheck
-
-        return crosscheck.linearization_report(params)
-
-    def lqr_report(self, params: Params) -> dict:
-        from cubli_mj.robots.pendulum6dof.lqr_report import format_report, lqr_report
-
-        report = lqr_report(params)
-        return {"json": report, "text": format_report(report)}
+        return conventions.tilt_of(qpos)
 
     def summary_details(self, params: Params, trajectory) -> dict:
-        angles = np.degrees(scenarios.euler_from_quaternion(trajectory.qpos[-1, :4]))
+        angles = np.degrees(conventions.euler_from_quaternion(trajectory.qpos[-1, :4]))
         return {
             "final_euler_deg": {"phi": float(angles[0]), "theta": float(angles[1]), "psi": float(angles[2])},
             "phi_sensor_offset_deg": params.controller.phi_sensor_offset_deg,
@@ -90,8 +51,8 @@ class PendulumSpec(RobotSpec):
         }
 
     def log_series(self, params: Params, trajectory) -> dict:
-        x = np.array([scenarios.paper_state(qp, qv) for qp, qv in zip(trajectory.qpos, trajectory.qvel)])
-        tilt = np.degrees([scenarios.tilt_of(q) for q in trajectory.qpos[:, :4]])
+        x = np.array([conventions.paper_state(qp, qv) for qp, qv in zip(trajectory.qpos, trajectory.qvel)])
+        tilt = np.degrees([conventions.tilt_of(q) for q in trajectory.qpos[:, :4]])
         w, tau = trajectory.qvel, trajectory.ctrl
         return {
             "tilt [deg]": {"tilt": tilt},

@@ -21,9 +21,9 @@ import numpy as np
 
 from cubli_mj import experiments as ex
 from cubli_mj import quaternion as quat
-from cubli_mj.robots.cubli import scenarios
+from cubli_mj.robots.cubli import conventions
 from cubli_mj.robots.cubli.plant import CubliPlant
-from cubli_mj.robots.cubli.robot import make_gains
+from cubli_mj.controllers.cubli import make_gains
 
 SOURCE = "Bobrow Ch. 8"
 START_TILT_DEG = 10.0
@@ -37,7 +37,7 @@ YAW_RATE = 0.05
 
 
 def tilt_deg(traj) -> np.ndarray:
-    """The inclination [deg]: the angle between the body diagonal and the vertical (scenarios.tilt_of, for all
+    """The inclination [deg]: the angle between the body diagonal and the vertical (conventions.tilt_of, for all
     samples at once)."""
     return quaternion_tilt_deg(traj.qpos)
 
@@ -52,11 +52,11 @@ def quaternion_tilt_deg(q) -> np.ndarray:
 def yaw_deg(traj) -> np.ndarray:
     """The yaw angle [deg]: the component about the vertical at q_u (the body diagonal) of the body-frame
     rotation vector log(q_u^-1 q) (quat.log_body, for all samples at once)."""
-    e = quat.multiply(quat.conjugate(scenarios.q_upright()), traj.qpos[:, :4])
+    e = quat.multiply(quat.conjugate(conventions.q_upright()), traj.qpos[:, :4])
     e = e * np.where(e[:, :1] < 0.0, -1.0, 1.0)  # the shortest rotation
     s = np.linalg.norm(e[:, 1:], axis=1)
     scale = np.where(s > 1e-300, 2.0 * np.arctan2(s, e[:, 0]) / np.maximum(s, 1e-300), 2.0)
-    return np.degrees(scale * (e[:, 1:] @ scenarios.DIAGONAL))
+    return np.degrees(scale * (e[:, 1:] @ conventions.DIAGONAL))
 
 
 def wheel_norm(traj) -> np.ndarray:
@@ -83,7 +83,7 @@ def run(label: str, controller: str | None, duration: float, overrides=(), *, ti
         omega=(0.0, 0.0, 0.0), disturbances=None, params=None, controller_object=None) -> ex.SimRun:
     """One simulation from rest at ``tilt`` deg (q_ne (4.139)), optionally with a body rate ``omega``; a
     controller object (``controller_object``, on ``params``) may stand for the named controller."""
-    return ex.simulate("cubli", label, duration, controller=controller, state=scenarios.initial_state(tilt, omega),
+    return ex.simulate("cubli", label, duration, controller=controller, state=conventions.initial_state(tilt, omega),
                        overrides=overrides, disturbances=disturbances, series=panels, params=params,
                        controller_object=controller_object)
 
@@ -159,7 +159,7 @@ def fig63() -> ex.Outcome:
     a = run("q_r = q_u", "nonlinear-attitude", 5.0)
     b = run("q_r = q_ne", "nonlinear-attitude", 5.0, Q_NE)
     tilt_a = tilt_deg(a.trajectory)
-    q_ne = scenarios.q_tilted(math.radians(START_TILT_DEG))
+    q_ne = conventions.q_tilted(math.radians(START_TILT_DEG))
     err_b = attitude_error_deg(b.trajectory, q_ne)
     off = np.nonzero(err_b > 1.0)[0]
     t_lost = float(b.trajectory.t[off[0]]) if len(off) else None  # when it leaves q_ne by more than 1 deg
@@ -271,7 +271,7 @@ def fig65() -> ex.Outcome:
     ideal = run("pure tilt", "nonlinear-angle", 60.0, NO_FRICTION)
     rough = run("pure tilt, wheel friction", "nonlinear-angle", 60.0)
     spun = run(f"yaw rate {YAW_RATE:g} rad/s", "nonlinear-angle", 60.0, NO_FRICTION,
-               omega=YAW_RATE * scenarios.DIAGONAL)
+               omega=YAW_RATE * conventions.DIAGONAL)
     w_ideal, w_rough, w_spun = (wheel_norm(r.trajectory) for r in (ideal, rough, spun))
     peak = float(w_ideal.max())
 
@@ -286,7 +286,7 @@ def fig65() -> ex.Outcome:
     t = spun.trajectory.t
     tail = t >= 30.0
     yaw_rate_meas = float(np.polyfit(t[tail], np.radians(yaw_spun[tail]), 1)[0])
-    wheel_rate_meas = float(np.polyfit(t[tail], spun.trajectory.qpos[tail, 4:] @ scenarios.DIAGONAL, 1)[0])
+    wheel_rate_meas = float(np.polyfit(t[tail], spun.trajectory.qpos[tail, 4:] @ conventions.DIAGONAL, 1)[0])
     claims = [
         ex.holds("Fig. 65a (§8.3): with their angles fed back the wheel velocities converge to zero",
                  "max |omega_w| over 15-25 s < 1 % of its peak (friction off)", mid(ideal, w_ideal) < 0.01 * peak,

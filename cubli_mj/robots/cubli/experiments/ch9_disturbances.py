@@ -29,7 +29,7 @@ from cubli_mj import experiments as ex
 from cubli_mj import quaternion as quat
 from cubli_mj import run as run_module
 from cubli_mj.disturbances import Disturbances, MotorOffset, Push, SensorOffset
-from cubli_mj.robots.cubli import scenarios
+from cubli_mj.robots.cubli import conventions
 from cubli_mj.robots.cubli.experiments.ch8 import panels, quaternion_tilt_deg, tilt_deg, yaw_deg
 
 SOURCE = "Bobrow §9"
@@ -70,7 +70,7 @@ BISECTIONS = 6
 def _params(gains, extra=None):
     from cubli_mj.robots.cubli.robot import ROBOT
 
-    params = ROBOT.load_params(None, gains)
+    params = ex.base_params("cubli", gains)
     return params.with_overrides(extra) if extra else params
 
 
@@ -102,8 +102,8 @@ def _lean(traj, t0: float) -> np.ndarray:
     displacement of the body diagonal (world frame) from its position at ``t0``, projected on that direction; a
     negative value is a swing to the other side."""
     k0 = int(np.searchsorted(traj.t, t0))
-    d = np.array([quat.rotate(q[:4], scenarios.DIAGONAL)[:2] for q in traj.qpos]) - \
-        quat.rotate(traj.qpos[k0, :4], scenarios.DIAGONAL)[:2]
+    d = np.array([quat.rotate(q[:4], conventions.DIAGONAL)[:2] for q in traj.qpos]) - \
+        quat.rotate(traj.qpos[k0, :4], conventions.DIAGONAL)[:2]
     after = np.arange(len(d)) >= k0
     far = int(np.argmax(np.where(after, np.linalg.norm(d, axis=1), -1.0)))
     if not np.linalg.norm(d[far]) > 0.0:  # no motion after t0
@@ -132,14 +132,14 @@ def _offset_run(label, gains, controller, kind):
     by 4 deg about e_u, so that the controller sees q_u 4 deg away from the truth)."""
     from cubli_mj.robots.cubli.robot import ROBOT
 
-    base = ROBOT.load_params(None, gains)
+    base = ex.base_params("cubli", gains)
     disturbances, sensor_q = None, None
     if kind == "com":
         params = base.with_overrides(
-            {"structure.com_offset": scenarios.com_offset_for_tilt(base, OFFSET_DEG).tolist()})
+            {"structure.com_offset": conventions.com_offset_for_tilt(base, OFFSET_DEG).tolist()})
     else:
         params = base
-        sensor = SensorOffset(rotation=tuple(-math.radians(OFFSET_DEG) * scenarios.E_UP))
+        sensor = SensorOffset(rotation=tuple(-math.radians(OFFSET_DEG) * conventions.E_UP))
         disturbances, sensor_q = Disturbances(sensor=sensor), np.array(sensor.quaternion())
     run = ex.simulate("cubli", label, 10.0, controller=controller, tilt_deg=RELEASE_TILT_DEG, params=params,
                       disturbances=disturbances, series=panels)
@@ -154,7 +154,7 @@ def velocity_feedback_wheel_speed(params, tilt) -> float:
     nominal gravity torque the feedback linearization adds at the attitude it sees (tests/test_cubli_com_offset.py;
     the same for a sensor offset)."""
     from cubli_mj.robots.cubli.plant import CubliPlant
-    from cubli_mj.robots.cubli.robot import make_gains
+    from cubli_mj.controllers.cubli import make_gains
 
     g = make_gains(params, "velocity")
     plant = CubliPlant.from_params(params)
@@ -213,7 +213,7 @@ def disturbance_rejection() -> ex.Outcome:
     pushes = (Push(PUSH_TIMES_S[0], PUSH_DURATION_S, INCLINATION_PUSH_NM),
               Push(PUSH_TIMES_S[1], PUSH_DURATION_S, YAW_PUSH_NM))
     pushed = pushed_run("released, two pushes", _params(THESIS_GAINS), "nonlinear",
-                        scenarios.initial_state(RELEASE_TILT_DEG), pushes, 10.0, THESIS_GAINS)
+                        conventions.initial_state(RELEASE_TILT_DEG), pushes, 10.0, THESIS_GAINS)
     t, traj = quiet.trajectory.t, quiet.trajectory
     t_body = settling_time(t, traj.qvel[:, :3])
     t_wheels = settling_time(t, traj.qvel[:, 3:])
@@ -486,7 +486,7 @@ def net_stiffness(params) -> float:
     """(k_p - omega_n0^2) / omega_n0^2 of the linear law (6.22) on the true plant (omega_n0^2 = m g |r_c| / I_o):
     the stiffness left once gravity, which (6.22) does not cancel, has taken its share."""
     from cubli_mj.robots.cubli.plant import CubliPlant
-    from cubli_mj.robots.cubli.robot import make_gains
+    from cubli_mj.controllers.cubli import make_gains
 
     plant = CubliPlant.from_params(params)
     return make_gains(params, "velocity").kp * plant.I_tilt / plant.gravity_stiffness - 1.0

@@ -5,7 +5,7 @@ The hardware ran "for nearly 1 minute" with q_r = q_u; the thesis gives no start
 rest at 10 deg, as in §9.1. The real Cubli had imperfections the ideal plant has not: it balanced ~4 deg off q_u
 (§9.1, "construction imperfections or sensor misalignment"). Each scenario therefore runs on the nominal plant
 (wheel friction on, as on hardware) and with the structure's centre of mass moved so that the true equilibrium is
-4 deg off q_u (``structure.com_offset``, from ``scenarios.com_offset_for_tilt``), which the controllers do not
+4 deg off q_u (``structure.com_offset``, from ``conventions.com_offset_for_tilt``), which the controllers do not
 know. §9.3 also runs with a little yaw momentum (E8): the one ingredient that makes the wheel-angle law drift.
 
 The figures were lost in the text conversion; the claims are the sentences of §9.2-9.3.
@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from cubli_mj import experiments as ex
-from cubli_mj.robots.cubli import scenarios
+from cubli_mj.robots.cubli import conventions
 from cubli_mj.robots.cubli.experiments.ch8 import (YAW_RATE, run, thesis_figure, tilt_deg, wheel_norm, window_max,
                                                    yaw_deg)
 
@@ -33,7 +33,7 @@ def com_offset(tilt_deg_: float = OFFSET_DEG) -> tuple[str, ...]:
     """The override that moves the Cubli's upright equilibrium ``tilt_deg_`` off q_u."""
     from cubli_mj.robots.cubli.robot import ROBOT
 
-    d = scenarios.com_offset_for_tilt(ROBOT.load_params(None, ()), tilt_deg_)
+    d = conventions.com_offset_for_tilt(ex.base_params("cubli", ()), tilt_deg_)
     return ("structure.com_offset=[" + ", ".join(repr(float(x)) for x in d) + "]",)
 
 
@@ -139,10 +139,10 @@ def sine_yaw() -> ex.Outcome:
     sine = run("sine", "nonlinear-angle", DURATION, SINE)
     sine_off = run(f"sine, CoM offset {OFFSET_DEG:g} deg", "nonlinear-angle", DURATION, SINE + com_offset())
     sine_spun = run(f"sine, yaw rate {YAW_RATE:g} rad/s", "nonlinear-angle", DURATION, SINE,
-                    omega=YAW_RATE * scenarios.DIAGONAL)
+                    omega=YAW_RATE * conventions.DIAGONAL)
     runs = (sine, sine_off, sine_spun)
     equilibrium = {sine.label: 0.0, sine_off.label: OFFSET_DEG, sine_spun.label: 0.0}
-    series = {r.label: {"yaw": yaw_deg(r.trajectory), "wheel_angles": r.trajectory.qpos[:, 4:] @ scenarios.DIAGONAL,
+    series = {r.label: {"yaw": yaw_deg(r.trajectory), "wheel_angles": r.trajectory.qpos[:, 4:] @ conventions.DIAGONAL,
                         "wheels": wheel_norm(r.trajectory)} for r in runs}
     drift = {r.label: {k: _drift(r, v) for k, v in series[r.label].items()} for r in runs}
     bound = {r.label: _growth(r, series[r.label]["wheels"]) for r in runs}

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from cubli_mj import experiments as ex
-from cubli_mj.robots.cubli import scenarios
+from cubli_mj.robots.cubli import conventions
 from cubli_mj.robots.cubli.experiments.ch8 import tilt_deg
 from cubli_mj.robots.cubli.robot import ROBOT
 from cubli_mj.run import estimation_errors
@@ -26,7 +26,7 @@ START_TILT_DEG = 10.0
 
 
 def _misaligned(deg: float) -> tuple[str, ...]:
-    axis = scenarios.E_UP * deg
+    axis = conventions.E_UP * deg
     return (f"sensors.accel_misalignment_deg=[{float(axis[0])!r}, {float(axis[1])!r}, {float(axis[2])!r}]",)
 
 

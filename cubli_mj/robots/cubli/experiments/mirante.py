@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from cubli_mj import experiments as ex
-from cubli_mj.robots.cubli import scenarios
+from cubli_mj.robots.cubli import conventions
 from cubli_mj.robots.cubli.eth_model import CubliETH
 from cubli_mj.robots.cubli.plant import CubliPlant
 
@@ -40,7 +40,7 @@ def _g_series(params, traj):
 def _panels(params, traj):
     eth, x = _g_series(params, traj)
     return {
-        "tilt [deg]": {"tilt": np.degrees([scenarios.tilt_of(q) for q in traj.qpos])},
+        "tilt [deg]": {"tilt": np.degrees([conventions.tilt_of(q) for q in traj.qpos])},
         "g body frame [m/s^2]": {f"g_{a}": x[:, k] for k, a in enumerate("xyz")},
         "p_wh [N m s]": {f"p_wh_{a}": x[:, 3 + k] for k, a in enumerate("xyz")},
         "p_ww [N m s]": {f"p_ww_{a}": x[:, 6 + k] for k, a in enumerate("xyz")},
@@ -52,7 +52,7 @@ def _panels(params, traj):
 def _settling(params, traj) -> float | None:
     """Last time |g - g_upright| leaves 2 % of its initial value (None if it ends outside)."""
     eth, x = _g_series(params, traj)
-    err = np.linalg.norm(x[:, :3] + eth.g * scenarios.DIAGONAL, axis=1)
+    err = np.linalg.norm(x[:, :3] + eth.g * conventions.DIAGONAL, axis=1)
     outside = np.nonzero(err > BAND * err[0])[0]
     if len(outside) and outside[-1] == len(err) - 1:
         return None
@@ -70,7 +70,7 @@ def _turning_points(params, traj) -> int:
 def _run(label, overrides, qvel, duration):
     from cubli_mj.robots.cubli.robot import ROBOT
 
-    params = ROBOT.load_params(None, overrides)
+    params = ex.base_params("cubli", overrides)
     state = (np.concatenate([[1.0, 0.0, 0.0, 0.0], np.zeros(3)]), np.asarray(qvel, float))
     return ex.simulate("cubli", label, duration, controller="backstepping", state=state, params=params,
                        overrides=overrides, series=_panels)
@@ -102,7 +102,7 @@ def scenario_451() -> ex.Outcome:
     peak = float(np.abs(free.trajectory.ctrl).max())
     eth, x = _g_series(free.params, free.trajectory)
     g_end = x[-1, :3]
-    g_angle = math.degrees(math.acos(min(1.0, float(-g_end @ scenarios.DIAGONAL) / float(np.linalg.norm(g_end)))))
+    g_angle = math.degrees(math.acos(min(1.0, float(-g_end @ conventions.DIAGONAL) / float(np.linalg.norm(g_end)))))
     z_torque = float(np.abs(free.trajectory.ctrl[:, 2]).max())
     claims = [
         ex.holds("the backstepping controller brings the Cubli from rest on a face to balance on its vertex "
@@ -134,7 +134,7 @@ def _near(label, overrides) -> ex.SimRun:
     from cubli_mj.robots.cubli.robot import ROBOT
 
     return ex.simulate("cubli", label, 3.0, controller="backstepping", tilt_deg=NEAR_TILT_DEG,
-                       params=ROBOT.load_params(None, overrides), overrides=overrides, series=_panels)
+                       params=ex.base_params("cubli", overrides), overrides=overrides, series=_panels)
 
 
 def scenario_452() -> ex.Outcome:
@@ -171,7 +171,7 @@ def scenario_452() -> ex.Outcome:
 def scenario_453() -> ex.Outcome:
     from cubli_mj.robots.cubli.robot import ROBOT
 
-    params = ROBOT.load_params(None, UNLIMITED)
+    params = ex.base_params("cubli", UNLIMITED)
     eth = CubliETH(CubliPlant.from_params(params))
     # "an initial high angular momentum to the vertex acting around x": p_wh = (0.1, 0, 0) N m s with the wheels
     # at rest in the inertial sense (p_ww = 0); the seed gives no number (0.1 N m s is 16.6 rad/s of body spin)

@@ -31,7 +31,7 @@ import numpy as np
 from cubli_mj import experiments as ex
 from cubli_mj import quaternion as quat
 from cubli_mj.mujoco_runs import to_gyrostat_state
-from cubli_mj.robots.cubli import scenarios
+from cubli_mj.robots.cubli import conventions
 from cubli_mj.robots.cubli.analytic import CubliAnalytic
 from cubli_mj.robots.cubli.crosscheck import (THESIS_PRECESSION_OMEGA, THESIS_PRECESSION_RATES,
                                               steady_precession_rates)
@@ -44,7 +44,7 @@ FREE = ("friction.enabled=false", "simulation.integrator=RK4", "simulation.diver
 NO_GRAVITY = FREE + ("environment.gravity=0",)
 #: principal frame of I_c-bar (Fig. 34), body frame columns: at q_u axes 1, 2, 3 coincide with world x, y, z
 #: (axis 3 is the diagonal d). Euler angles are those of this frame (precession psi, nutation theta, spin phi)
-PRINCIPAL = quat.to_matrix(scenarios.q_upright()).T
+PRINCIPAL = quat.to_matrix(conventions.q_upright()).T
 #: the thesis's nutation of (4.139)/(4.143) and spins of (4.138)/(4.140)
 NUTATION = math.radians(10.0)
 SPIN_5, SPIN_6 = 2 * math.pi, 20 * math.pi
@@ -175,7 +175,7 @@ def _pendulum_period(params) -> float:
     horizontal principal axis (d x z), the free wheels staying at rest in space, with inertia I_o and amplitude
     pi - phi_u from the hanging position: 4 K(sin(amp/2)) / sqrt(m_c g |r_c| / I_o), K by the AGM."""
     plant = CubliPlant.from_params(params, friction=False)
-    k = math.sin((math.pi - scenarios.PHI_UP) / 2)
+    k = math.sin((math.pi - conventions.PHI_UP) / 2)
     a, b = 1.0, math.sqrt(1 - k * k)
     while abs(a - b) > 1e-15:
         a, b = (a + b) / 2, math.sqrt(a * b)
@@ -281,7 +281,7 @@ def _printed_q_u() -> np.ndarray:
 def static_equilibria() -> ex.Outcome:
     """Figs. 25-26 (the equilibrium positions and their quaternions (4.131)-(4.135), drawn) and Figs. 27-28
     (Simulations 3 and 4: at rest at q_s (4.136) and q_u (4.137))."""
-    q_s, q_u = scenarios.q_hanging(), scenarios.q_upright()
+    q_s, q_u = conventions.q_hanging(), conventions.q_upright()
     sim3 = _run("simulation 3 (q_s)", 10.0, q_s, np.zeros(3))
     sim4 = _run("simulation 4 (q_u)", 10.0, q_u, np.zeros(3))
     plant = CubliPlant.from_params(sim3.params, friction=False)
@@ -330,7 +330,7 @@ def static_equilibria() -> ex.Outcome:
     figs["fig25"] = fig
     fig, axes = ex.figure(1, 2, "Fig. 26: rotation quaternions of the equilibria (4.131)-(4.135)",
                           row_height_in=4.0)
-    for k, (q, e, name) in enumerate(((q_s, -scenarios.E_UP, "s"), (q_u, scenarios.E_UP, "u"))):
+    for k, (q, e, name) in enumerate(((q_s, -conventions.E_UP, "s"), (q_u, conventions.E_UP, "u"))):
         ax = _axes3d(fig, axes, k)
         _draw_cube(ax, np.array([1.0, 0, 0, 0]), l, colour="0.75", arrows=(
             (r_c, "r_s0", "C0"), (quat.rotate(q, r_c), f"r_s{name}", "C3"), (l * e, f"e_{name}", "C2")))
@@ -373,7 +373,7 @@ def top_equations(I_o: float, I: float, mgr: float, state0, t_eval, printed_thir
 def _omega_precession(spin: float, rate: float, q) -> np.ndarray:
     """Body rate of the top spinning at ``spin`` about the diagonal and precessing at ``rate`` about the vertical:
     omega = phi' d + psi' up (4.143), up the vertical in the body frame."""
-    return spin * scenarios.DIAGONAL + rate * quat.to_matrix(q).T @ np.array([0.0, 0.0, 1.0])
+    return spin * conventions.DIAGONAL + rate * quat.to_matrix(q).T @ np.array([0.0, 0.0, 1.0])
 
 
 def dynamic_equilibria() -> ex.Outcome:
@@ -381,10 +381,10 @@ def dynamic_equilibria() -> ex.Outcome:
     (Simulation 6: (4.140), Euler angles and centre of mass; Simulation 7, the top's equations (4.141) from
     (4.143), drawn over Fig. 32), Fig. 34 (principal moments (4.142), drawn) and Fig. 35 (Simulation 8: steady
     precession (4.144)-(4.146))."""
-    q_u = scenarios.q_upright()
-    q_ne = scenarios.q_tilted(NUTATION)
-    sim5 = _run("simulation 5 (spin)", 2.0, q_u, SPIN_5 * scenarios.DIAGONAL)
-    sim6 = _run("simulation 6 (precession, nutation, spin)", 5.0, q_ne, SPIN_6 * scenarios.DIAGONAL)
+    q_u = conventions.q_upright()
+    q_ne = conventions.q_tilted(NUTATION)
+    sim5 = _run("simulation 5 (spin)", 2.0, q_u, SPIN_5 * conventions.DIAGONAL)
+    sim6 = _run("simulation 6 (precession, nutation, spin)", 5.0, q_ne, SPIN_6 * conventions.DIAGONAL)
     plant = CubliPlant.from_params(sim5.params, friction=False)
     I_o, I, mgr = plant.I_tilt, plant.I_spin, plant.gravity_stiffness
     psi1, psi2 = steady_precession_rates(I_o, I, mgr, SPIN_6, NUTATION)
@@ -426,7 +426,7 @@ def dynamic_equilibria() -> ex.Outcome:
     locked = steady_precession_rates(I_o + plant.I_w, I + plant.I_w, mgr, SPIN_6, NUTATION)
     I_printed, I_o_printed = plant.I_bar_xx - plant.I_bar_xy, plant.I_bar_xx + 2 * plant.I_bar_xy  # (4.142)
     eig = np.linalg.eigvalsh(_analytic(sim5.params).I_bar)
-    axial = float(scenarios.DIAGONAL @ _analytic(sim5.params).I_bar @ scenarios.DIAGONAL)
+    axial = float(conventions.DIAGONAL @ _analytic(sim5.params).I_bar @ conventions.DIAGONAL)
     rk4_phase = ("Tolerance: MuJoCo's RK4 (h = 1 ms) turns a rotation at omega with a phase error ~omega t "
                  "(omega h)^4 / 120 = 4e-5 rad at 63 rad/s over 5 s; (4.141) is integrated to 1e-11")
     e4 = (f"docs/errata.md E4: (4.145) with this model's principal moments (E3) gives {psi1:.3f}/{psi2:.3f} rad/s "
@@ -536,7 +536,7 @@ def dynamic_equilibria() -> ex.Outcome:
     com6 = np.array([quat.rotate(q[:4], r_c) for q in sim6.trajectory.qpos])
     for k, (q, name) in enumerate(((q_u, "a) single spin"), (q_ne, "b) precession, nutation, spin"))):
         ax = _axes3d(fig, axes, k)
-        _draw_cube(ax, q, l, arrows=((0.6 * l * math.sqrt(3) * scenarios.DIAGONAL, "spin", "C1"),))
+        _draw_cube(ax, q, l, arrows=((0.6 * l * math.sqrt(3) * conventions.DIAGONAL, "spin", "C1"),))
         if k == 1:
             ax.plot(*com6.T, color="C3", linewidth=0.6)
         ax.set_title(name)
@@ -551,7 +551,7 @@ def dynamic_equilibria() -> ex.Outcome:
     ax = _axes3d(fig, axes, 0)
     _draw_cube(ax, np.array([1.0, 0, 0, 0]), l, colour="0.75", arrows=(
         (r_c, "r_s0", "C0"), (quat.rotate(q_u, r_c), "r_su", "C7"), (quat.rotate(q_ne, r_c), "r_ne", "C3"),
-        (l * scenarios.E_UP, "e_u", "C2")))
+        (l * conventions.E_UP, "e_u", "C2")))
     figs["fig31"] = fig
     fig, axes = ex.figure(3, 1, "Fig. 32: Simulation 6 - precession, nutation and spin (Euler angles); "
                                 "dashed: (4.141)")
@@ -619,7 +619,7 @@ def poinsot() -> ex.Outcome:
     polhode, on the energy ellipsoid I_o w_1^2 + I_o w_2^2 + I w_3^2 = 2T of omega-space."""
     from cubli_mj.robots.cubli.robot import ROBOT
 
-    params = ROBOT.load_params(None, NO_GRAVITY)
+    params = ex.base_params("cubli", NO_GRAVITY)
     plant = CubliPlant.from_params(params, friction=False)
     I_p = np.array([plant.I_tilt, plant.I_tilt, plant.I_spin])
     sims = {"9": [], "10": []}
@@ -630,7 +630,7 @@ def poinsot() -> ex.Outcome:
         w9 = POINSOT_H * w_p  # |I w| = |H|
         w10 = w_p * math.sqrt(POINSOT_2T / float(w_p @ (I_p * w_p)))  # w' I w = 2T
         for name, w in (("9", w9), ("10", w10)):
-            sims[name].append(_run(f"simulation {name}, {polar:g} deg", POINSOT_SECONDS, scenarios.q_upright(),
+            sims[name].append(_run(f"simulation {name}, {polar:g} deg", POINSOT_SECONDS, conventions.q_upright(),
                                    PRINCIPAL @ w, overrides=NO_GRAVITY))
     worst = {"sphere": 0.0, "ellipsoid": 0.0, "H_3": 0.0, "wheel_spin": 0.0}
     traces = {}
