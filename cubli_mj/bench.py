@@ -2,7 +2,7 @@
 measured side by side in one process (best of N repeats, so background load inflates neither side), from the
 robot's default start (as ``cubli-mj simulate ROBOT``).
 
-The design's target (design.md, "Performance budget"): controlled <= 1.3x bare, and >= 150x realtime.
+The project's performance budget: controlled <= 1.3x bare, and >= 150x realtime.
 """
 
 from __future__ import annotations

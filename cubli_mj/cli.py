@@ -279,9 +279,8 @@ def cmd_linearize(args) -> int:
 
 
 def cmd_crosscheck(args) -> int:
-    from cubli_mj.checks import format_table
-
     from cubli_mj.api import crosscheck
+    from cubli_mj.checks import format_table
 
     results = crosscheck(args.robot, args.params, args.set)
     if args.json:

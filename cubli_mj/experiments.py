@@ -25,12 +25,12 @@ from __future__ import annotations
 import contextvars
 import importlib
 import json
-import re
 import math
+import re
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 from cubli_mj.fileio import atomic_path
 from cubli_mj.params import ParamError
@@ -303,8 +303,8 @@ def outcome_summary(experiment: Experiment, outcome: Outcome, wall_time_s: float
             "controller": None if substitute.controller is None else (
                 substitute.controller if isinstance(substitute.controller, str)
                 else controller_name(substitute.controller)),
-            "params": None if substitute.params is None else str(getattr(substitute.params, "source",
-                                                                         substitute.params)),
+            "params": (substitute.params if substitute.params is None or isinstance(substitute.params, Mapping)
+                       else str(getattr(substitute.params, "source", substitute.params))),
             "note": "the seed's claims are judged on the substituted controller or parameters",
         }
     return jsonable(summary)

@@ -223,16 +223,18 @@ def load_params(robot: str, schema: Schema, path: Path, overrides: Iterable[str]
 
 
 def params_from_mapping(robot: str, schema: Schema, raw: Mapping[str, Any], source: str,
-                        overrides: Iterable[str] = (), defaults: Params | None = None) -> Params:
+                        overrides: Iterable[str] = (), defaults: Params | None = None,
+                        partial: bool = False) -> Params:
     """Validate ``raw`` (``{section: {key: value}}``, as a TOML file reads) against ``schema``, as
-    :func:`load_params` does for a file; ``source`` names it in the messages."""
+    :func:`load_params` does for a file; ``source`` names it in the messages. With ``partial``, every key
+    ``raw`` leaves out (not only the optional ones) is taken from ``defaults``: ``raw`` is a set of changes."""
     values: dict[str, dict[str, Any]] = {}
     defaulted: list[str] = []
     for section in raw:
         if section not in schema:
             raise ParamError(f"{source}: unknown section [{section}]; allowed: {', '.join(schema)}")
     for section, fields in schema.items():
-        all_optional = defaults is not None and all(f.optional for f in fields.values())
+        all_optional = defaults is not None and (partial or all(f.optional for f in fields.values()))
         got = raw.get(section, {} if all_optional else None)
         if not isinstance(got, Mapping):
             raise ParamError(f"{source}: missing section [{section}]" if got is None else
@@ -246,7 +248,7 @@ def params_from_mapping(robot: str, schema: Schema, raw: Mapping[str, Any], sour
         for key, field in fields.items():
             if key in got:
                 values[section][key] = field.coerce(got[key], f"{source}: [{section}] {key}")
-            elif defaults is not None and field.optional:
+            elif defaults is not None and (partial or field.optional):
                 values[section][key] = getattr(getattr(defaults, section), key)
                 defaulted.append(f"{section}.{key}")
             else:
@@ -260,12 +262,13 @@ def params_from_mapping(robot: str, schema: Schema, raw: Mapping[str, Any], sour
 
 def load_robot_params(robot: str, schema: Schema, shipped: Path, source: Path | str | Mapping | None = None,
                       overrides: Iterable[str] = ()) -> Params:
-    """A robot's parameters: its ``shipped`` file (which must set every key) when ``source`` is None, else the
-    file at ``source`` or the mapping ``source`` (``{section: {key: value}}``), its optional keys defaulting to
-    the shipped file's; then the ``--set`` style ``overrides``."""
+    """A robot's parameters: its ``shipped`` file (which must set every key) when ``source`` is None; the file
+    at ``source``, its optional keys defaulting to the shipped file's; or the mapping ``source`` (``{section:
+    {key: value}}``), changes to the shipped file's values. Then the ``--set`` style ``overrides``."""
     if source is None:
         return load_params(robot, schema, shipped, overrides)
     defaults = load_params(robot, schema, shipped)
     if isinstance(source, Mapping):
-        return params_from_mapping(robot, schema, source, "parameters given as a dict", overrides, defaults)
+        return params_from_mapping(robot, schema, source, "parameters given as a dict", overrides, defaults,
+                                   partial=True)
     return load_params(robot, schema, Path(source), overrides, defaults)

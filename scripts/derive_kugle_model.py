@@ -7,7 +7,7 @@ it as a plain-Python/numpy module, ``cubli_mj/robots/kugle/model_generated.py``.
 
 The output is deterministic: the same sympy version writes the same file byte for byte (the header names the
 version). Nothing here is transcribed from generated code; every expression is built from the thesis's
-definitions, cited by equation number (seed ``002_6f72ca2ef1d4117c.txt``, read through ``kugle-digest.md``).
+definitions, cited by equation number.
 
 The derivation
 --------------

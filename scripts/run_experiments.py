@@ -19,7 +19,8 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from cubli_mj import experiments
+import cubli_mj
+from cubli_mj.experiments import markdown_report
 from cubli_mj.fileio import atomic_path
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "experiments.md"
@@ -27,7 +28,7 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "experiments.md"
 
 def _run_one(name: str, out: str) -> tuple[str, float]:
     t0 = time.perf_counter()
-    experiments.run_experiment(name, Path(out) / name)
+    cubli_mj.run_experiment(name, out=Path(out) / name)
     return name, time.perf_counter() - t0
 
 
@@ -38,7 +39,7 @@ def main(argv=None) -> int:
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel processes")
     parser.add_argument("--doc-only", action="store_true", help="only regenerate docs/experiments.md")
     args = parser.parse_args(argv)
-    registry = experiments.all_experiments()
+    registry = cubli_mj.list_experiments()
     unknown = [n for n in args.names if n not in registry]
     if unknown:
         sys.stderr.write(f"unknown experiments: {', '.join(unknown)}; see `cubli-mj experiment --list`\n")
@@ -56,7 +57,7 @@ def main(argv=None) -> int:
         return 1
     summaries = [json.loads((args.out / n / "summary.json").read_text()) for n in registry]
     with atomic_path(DOC) as tmp:
-        tmp.write_text(experiments.markdown_report(summaries))
+        tmp.write_text(markdown_report(summaries))
     print(f"wrote {DOC}")
     return 0
 

@@ -13,7 +13,6 @@ from cubli_mj.robots.cubli.eth_model import CubliETH
 from cubli_mj.robots.cubli.plant import CubliPlant
 
 
-
 def _random_states(n, seed):
     rng = np.random.default_rng(seed)
     for _ in range(n):

@@ -9,11 +9,10 @@ import numpy as np
 import pytest
 
 import cubli_mj
-
-from cubli_mj.params import ParamError
-from cubli_mj.robots.cubli import builder, plant, conventions
-from cubli_mj.robots.cubli.plant import CubliPlant
 from cubli_mj.controllers.cubli import make_gains
+from cubli_mj.params import ParamError
+from cubli_mj.robots.cubli import builder, conventions, plant
+from cubli_mj.robots.cubli.plant import CubliPlant
 
 GENERATED = Path(__file__).resolve().parents[1] / "models" / "generated" / "cubli.xml"
 

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from cubli_mj import quaternion as quat
+from cubli_mj.controllers.cubli import CONTROLLER_WHEEL_FEEDBACK, make_gains
 from cubli_mj.robots.cubli import conventions
 from cubli_mj.robots.cubli.experiments import ch8
 from cubli_mj.robots.cubli.plant import CubliPlant
-from cubli_mj.controllers.cubli import CONTROLLER_WHEEL_FEEDBACK, make_gains
 
 
 def simulate(controller, seconds, overrides=(), tilt_deg=ch8.START_TILT_DEG, omega=(0.0, 0.0, 0.0)):

@@ -15,10 +15,17 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from cubli_mj.controllers.cubli.estimators import (DT, GYRO_BIAS_SECONDS, L_DS, L_DW, ComplementaryFilter,
-                                          WheelObserver, wheel_friction)
-from cubli_mj.controllers.cubli.imu_calibration import calibrate_accelerometer, symmetric_part_of_scale
 from cubli_mj import quaternion as quat
+from cubli_mj.controllers.cubli.estimators import (
+    DT,
+    GYRO_BIAS_SECONDS,
+    L_DS,
+    L_DW,
+    ComplementaryFilter,
+    WheelObserver,
+    wheel_friction,
+)
+from cubli_mj.controllers.cubli.imu_calibration import calibrate_accelerometer, symmetric_part_of_scale
 
 # firmware parameters.h lines 43-45, 54
 WHEEL = SimpleNamespace(I_w=1.25e-4, tau_c=2.46e-3, b_w=1.06e-5, c_d=1.70e-8)

@@ -7,12 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from cubli_mj.controllers.cubli import references
 from cubli_mj import quaternion as quat
+from cubli_mj.controllers.cubli import make_gains, reference_quaternions, references
 from cubli_mj.params import ParamError
-from cubli_mj.robots.cubli import plant, conventions
+from cubli_mj.robots.cubli import conventions, plant
 from cubli_mj.robots.cubli.plant import CubliPlant
-from cubli_mj.controllers.cubli import make_gains, reference_quaternions
 
 
 def _omega_from_q(ref, t, h=1e-5):

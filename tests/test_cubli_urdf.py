@@ -9,12 +9,11 @@ import mujoco
 import numpy as np
 import pytest
 import yourdfpy
+from link_properties import mujoco_frame, mujoco_mass_properties, quat_mat, urdf_frame, urdf_mass_properties
 
 from cubli_mj.robots import get_robot
 from cubli_mj.robots.cubli import builder, urdf
 from cubli_mj.robots.cubli.plant import CubliPlant
-
-from link_properties import mujoco_frame, mujoco_mass_properties, quat_mat, urdf_frame, urdf_mass_properties
 
 ROOT = "cubli"
 

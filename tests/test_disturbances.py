@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from cubli_mj.cli import main
+from cubli_mj.controllers.zero import ZeroTorque
 from cubli_mj.disturbances import Disturbances, MotorOffset, Push, SensorOffset, parse_motor_offset, parse_push
 from cubli_mj.params import ParamError
 from cubli_mj.robots.cubli import conventions
 from cubli_mj.robots.cubli.robot import ROBOT
-from cubli_mj.controllers.zero import ZeroTorque
 
 
 class Recorder(ZeroTorque):

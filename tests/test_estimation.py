@@ -13,8 +13,8 @@ from cubli_mj.cli import main
 from cubli_mj.robots import get_robot
 from cubli_mj.robots.cubli import conventions
 from cubli_mj.run import estimation_errors
-from cubli_mj.sim import make
 from cubli_mj.sensors import AxisErrors, ImuSpec, Sensors, add_sensors, rotation_matrix
+from cubli_mj.sim import make
 
 CUBLI, KUGLE = get_robot("cubli"), get_robot("kugle")
 

@@ -1,8 +1,8 @@
 """The import contract, checked statically with ``ast`` (every import counts, including those inside functions;
 only ``if TYPE_CHECKING:`` imports are skipped, so no cycle can hide inside a function).
 
-Modules sit in layers, low to high: 0 numpy-only models and controllers, 1 MuJoCo glue (builders, runner,
-sensors, logging), 2 robot specs, 3 the run path, 4 cross-checks and experiments, 5 the public API, 6 the
+Modules sit in layers, low to high: 0 numpy-only models and controllers (and the sensor models and their
+schema, which read MuJoCo's arrays but import no MuJoCo), 1 MuJoCo glue (builders, runner, logging), 2 robot specs, 3 the run path, 4 cross-checks and experiments, 5 the public API, 6 the
 command line; nothing imports a higher layer and the import graph has no cycle. The controllers and the
 plant models they need stay at the bottom, numpy only, so the same control code could drive hardware.
 """
@@ -21,20 +21,20 @@ ROBOTS = sorted(p.name for p in (ROOT / "cubli_mj" / "robots").iterdir() if p.is
 # (fnmatch pattern, layer, layer name); the first matching rule wins. fnmatch's * matches dots too, so the
 # experiments rules come first (cubli_mj.robots.cubli.experiments.estimation is an experiment, not layer-1
 # estimation glue) and the robot packages are spelled out one by one (cubli_mj.robots.* would match everything).
-L0, L1, L2, L3 = "numpy-only models and controllers", "MuJoCo glue (builders, runner, sensors, logging)", \
+L0, L1, L2, L3 = "numpy-only models and controllers", "MuJoCo glue (builders, runner, logging)", \
     "robot specs", "the run path (make, Sim, Run)"
 L4, L5, L6 = "cross-checks and experiments", "the public API", "the command line"
 LAYER_RULES = [
     *[(p, 4, L4) for p in ("cubli_mj.robots.*.experiments", "cubli_mj.robots.*.experiments.*")],
     *[(p, 0, L0) for p in ("cubli_mj.controllers", "cubli_mj.controllers.*", "cubli_mj.params",
                            "cubli_mj.quaternion", "cubli_mj.integrate", "cubli_mj.gyrostat", "cubli_mj.resources",
-                           "cubli_mj.fileio", "cubli_mj.models", "cubli_mj.robots.*.plant",
-                           "cubli_mj.robots.*.analytic", "cubli_mj.robots.*.state", "cubli_mj.robots.*.eth_model",
+                           "cubli_mj.fileio", "cubli_mj.models", "cubli_mj.sensors", "cubli_mj.robots.*.plant",
+                           "cubli_mj.robots.*.analytic", "cubli_mj.robots.*.conventions", "cubli_mj.robots.*.eth_model",
                            "cubli_mj.robots.*.model_generated")],
     *[(p, 1, L1) for p in ("cubli_mj.mjcf_util", "cubli_mj.urdf_util", "cubli_mj.robots.*.builder",
                            "cubli_mj.robots.*.urdf", "cubli_mj.robots.*.rollers", "cubli_mj.robots.*.estimation",
-                           "cubli_mj.simulation", "cubli_mj.sensors", "cubli_mj.disturbances",
-                           "cubli_mj.mujoco_runs", "cubli_mj.linearize", "cubli_mj.checks", "cubli_mj.plots",
+                           "cubli_mj.simulation", "cubli_mj.disturbances",
+                           "cubli_mj.mujoco_runs", "cubli_mj.linearization", "cubli_mj.checks", "cubli_mj.plots",
                            "cubli_mj.rerun_log")],
     *[(p, 2, L2) for p in ("cubli_mj.robot", "cubli_mj.robots", "cubli_mj.robots.*.robot",
                            *(f"cubli_mj.robots.{r}" for r in ROBOTS))],
@@ -49,7 +49,7 @@ FORBIDDEN_IN_CONTROLLERS = {"mujoco", "dm_control", "rerun", "yourdfpy", "matplo
 CONTROLLER_MAY_IMPORT = ["cubli_mj.controllers", "cubli_mj.controllers.*", "cubli_mj.params", "cubli_mj.quaternion",
                          "cubli_mj.integrate", "cubli_mj.gyrostat", "cubli_mj.robots",
                          *(f"cubli_mj.robots.{r}{sub}" for r in ("cubli", "pendulum6dof", "kugle")
-                           for sub in ("", ".plant", ".analytic", ".state", ".eth_model", ".model_generated"))]
+                           for sub in ("", ".plant", ".analytic", ".conventions", ".eth_model", ".model_generated"))]
 
 
 def module_files() -> dict[str, Path]:

@@ -61,8 +61,17 @@ import numpy as np
 import pytest
 
 from cubli_mj.robots import get_robot
-from cubli_mj.robots.kugle.experiments import (CHIRP_DURATION, SINE_DURATION, SMALL_START_DEG, START_DEG,
-                                               TRANSIENT, rms_torque, roll_error, scenario, stabilizes)
+from cubli_mj.robots.kugle.experiments import (
+    CHIRP_DURATION,
+    SINE_DURATION,
+    SMALL_START_DEG,
+    START_DEG,
+    TRANSIENT,
+    rms_torque,
+    roll_error,
+    scenario,
+    stabilizes,
+)
 
 ROBOT = get_robot("kugle")
 

@@ -29,10 +29,18 @@ import math
 import numpy as np
 import pytest
 
-from cubli_mj.controllers.kugle.qekf import (DEVEC, P0_DIAG, QEKF, SIGMA_ACC_MTI, SIGMA_GYRO_MTI, Gamma, Phi, heading,
-                                    rotate_to_body)
-from cubli_mj.controllers.kugle.vekf import VEKF, encoder_ticks, inverse_kinematics
 from cubli_mj import quaternion as quat
+from cubli_mj.controllers.kugle.qekf import (
+    P0_DIAG,
+    QEKF,
+    SIGMA_ACC_MTI,
+    SIGMA_GYRO_MTI,
+    Gamma,
+    Phi,
+    heading,
+    rotate_to_body,
+)
+from cubli_mj.controllers.kugle.vekf import VEKF, encoder_ticks, inverse_kinematics
 from cubli_mj.robots.kugle import plant
 from cubli_mj.robots.kugle.analytic import KugleAnalytic
 from cubli_mj.robots.kugle.plant import KuglePlant

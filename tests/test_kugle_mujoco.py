@@ -87,8 +87,8 @@ def test_velocity_lqr_follows_a_velocity_reference():
     from cubli_mj.controllers.kugle.lqr import VelocityLQR
     from cubli_mj.robots.kugle import builder
     from cubli_mj.robots.kugle.analytic import KugleAnalytic
-    from cubli_mj.robots.kugle.plant import KuglePlant
     from cubli_mj.robots.kugle.conventions import OnThesisState
+    from cubli_mj.robots.kugle.plant import KuglePlant
 
     robot = get_robot("kugle")
     params = robot.load_params()

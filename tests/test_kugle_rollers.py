@@ -8,14 +8,18 @@ import mujoco
 import numpy as np
 import pytest
 
-from cubli_mj.controllers.kugle.smc import ConstantReference, SlidingModeController, euler_from_quaternion, \
-    quaternion_from_euler
 from cubli_mj import quaternion as quat
+from cubli_mj.controllers.kugle.smc import (
+    ConstantReference,
+    SlidingModeController,
+    euler_from_quaternion,
+    quaternion_from_euler,
+)
 from cubli_mj.robots import get_robot
 from cubli_mj.robots.kugle import builder, rollers
 from cubli_mj.robots.kugle.analytic import KugleAnalytic
-from cubli_mj.robots.kugle.plant import KuglePlant, load
 from cubli_mj.robots.kugle.conventions import body_quaternion
+from cubli_mj.robots.kugle.plant import KuglePlant, load
 
 
 @pytest.fixture(scope="module")

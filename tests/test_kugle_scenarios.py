@@ -44,10 +44,23 @@ import pytest
 
 from cubli_mj.controllers.kugle.smc import SlidingModeController
 from cubli_mj.robots import get_robot
-from cubli_mj.robots.kugle.experiments import (DRIFT_DURATION, DRIFT_FIT, SINE_DURATION, TRANSIENT, changed_plant,
-                                               measured_com, off_axis, offset_angles, predicted_drift, roll_error,
-                                               roll_sine_error_prediction, scenario, steady_acceleration,
-                                               tilt_gain_and_input_map, tilt_to_acceleration)
+from cubli_mj.robots.kugle.experiments import (
+    DRIFT_DURATION,
+    DRIFT_FIT,
+    SINE_DURATION,
+    TRANSIENT,
+    changed_plant,
+    measured_com,
+    off_axis,
+    offset_angles,
+    predicted_drift,
+    roll_error,
+    roll_sine_error_prediction,
+    scenario,
+    steady_acceleration,
+    tilt_gain_and_input_map,
+    tilt_to_acceleration,
+)
 
 ROBOT = get_robot("kugle")
 
@@ -97,7 +110,7 @@ def test_sine_is_tracked_on_mujoco_with_the_analytic_error(nominal, sine_nominal
     """Peak roll error 0.1558 deg after 2 s (analytic model 0.156, linear loop 0.1557). Margin 2 %: the ideal
     model reproduces the analytic one to solver precision; what is left is the linear loop's neglect of the
     quaternion kinematics at 3 deg (~(A/2)^2, 0.07 %) and the 1 ms sampling of the recorded peak (< 1e-4)."""
-    ref, (traj, rpy, ts, S) = sine_nominal.reference, unpack(sine_nominal)
+    ref, (traj, _, ts, S) = sine_nominal.reference, unpack(sine_nominal)
     check_tracking_run(nominal, traj, ts, S)
     err, off = sine_error(sine_nominal)
     gains = SlidingModeController.from_params(nominal).gains
@@ -113,7 +126,7 @@ def test_sine_is_tracked_on_mujoco_with_the_analytic_error(nominal, sine_nominal
 def test_changed_plant_under_the_nominal_controller_keeps_tracking_the_sine(nominal, sine_changed):
     """M_b + 2 kg, J_b x 2: bounded, periodic tracking with a peak roll error of 0.3266 deg (2.1 x nominal),
     which the linear in-tube loop with the plant/nominal mismatch predicts (0.3266 deg, rho = 0.541)."""
-    ref, (traj, rpy, ts, S) = sine_changed.reference, unpack(sine_changed)
+    ref, (traj, _, ts, S) = sine_changed.reference, unpack(sine_changed)
     check_tracking_run(nominal, traj, ts, S)
     err, off = sine_error(sine_changed)
     gains = SlidingModeController.from_params(nominal).gains

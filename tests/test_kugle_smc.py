@@ -24,10 +24,17 @@ import math
 import numpy as np
 import pytest
 
-from cubli_mj.controllers.kugle import smc
-from cubli_mj.controllers.kugle.smc import (AGGRESSIVE, NON_AGGRESSIVE, ConstantReference, SineReference,
-                                   SlidingModeController, euler_from_quaternion, quaternion_from_euler)
 from cubli_mj import quaternion as quat
+from cubli_mj.controllers.kugle import smc
+from cubli_mj.controllers.kugle.smc import (
+    AGGRESSIVE,
+    NON_AGGRESSIVE,
+    ConstantReference,
+    SineReference,
+    SlidingModeController,
+    euler_from_quaternion,
+    quaternion_from_euler,
+)
 from cubli_mj.robots.kugle import plant
 from cubli_mj.robots.kugle.analytic import KugleAnalytic
 from cubli_mj.robots.kugle.plant import KuglePlant

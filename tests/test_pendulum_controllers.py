@@ -10,9 +10,10 @@ import math
 
 import numpy as np
 import pytest
+
 from cubli_mj.controllers.pendulum6dof import lqr
-from cubli_mj.robots.pendulum6dof import experiments as pe
 from cubli_mj.robots.pendulum6dof import conventions
+from cubli_mj.robots.pendulum6dof import experiments as pe
 from cubli_mj.robots.pendulum6dof.lqr_report import channel_k_dot, lqr_report
 from cubli_mj.robots.pendulum6dof.plant import PendulumPlant
 from cubli_mj.robots.pendulum6dof.robot import ROBOT

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cubli_mj.gyrostat import Gyrostat
-from cubli_mj.robots.pendulum6dof import analytic, crosscheck, conventions
+from cubli_mj.robots.pendulum6dof import analytic, conventions, crosscheck
 from cubli_mj.robots.pendulum6dof import plant as plant_mod
 from cubli_mj.robots.pendulum6dof.analytic import EulerModel
 from cubli_mj.robots.pendulum6dof.plant import PendulumPlant

@@ -19,12 +19,11 @@ import mujoco
 import numpy as np
 import pytest
 import yourdfpy
+from link_properties import mujoco_frame, mujoco_mass_properties, quat_mat, urdf_frame, urdf_mass_properties
 
 from cubli_mj import quaternion as quat
 from cubli_mj.params import ParamError
 from cubli_mj.robots.pendulum6dof import builder, plant, urdf
-
-from link_properties import mujoco_frame, mujoco_mass_properties, quat_mat, urdf_frame, urdf_mass_properties
 
 ROOT = "pendulum"
 

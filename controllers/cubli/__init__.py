@@ -61,8 +61,7 @@ def reference_quaternions(params: Params, t) -> np.ndarray:
 
 def make_gains(params: Params, wheel_feedback: str):
     """Gains of (6.27)/(6.36)/(6.43) under ``[controller] gain_model`` with omega_n = ratio * omega_n0."""
-    from cubli_mj.controllers.cubli.gains import (PlantConstants, attitude_gains, wheel_angle_gains,
-                                                  wheel_velocity_gains)
+    from cubli_mj.controllers.cubli.gains import PlantConstants, attitude_gains, wheel_angle_gains, wheel_velocity_gains
 
     c = params.controller
     plant = CubliPlant.from_params(params)

@@ -24,8 +24,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from cubli_mj.robots.cubli.plant import CubliPlant
 from cubli_mj.robots.cubli.conventions import DIAGONAL
+from cubli_mj.robots.cubli.plant import CubliPlant
 
 
 @dataclass(frozen=True)

@@ -5,9 +5,8 @@ from __future__ import annotations
 
 import math
 
-from cubli_mj.robots.cubli.plant import CubliPlant
-
 from cubli_mj.controllers.cubli.gains import Gains
+from cubli_mj.robots.cubli.plant import CubliPlant
 
 
 class LinearRegulator:

@@ -8,9 +8,8 @@ from __future__ import annotations
 
 import math
 
-from cubli_mj.robots.cubli.plant import CubliPlant
-
 from cubli_mj.controllers.cubli.gains import Gains
+from cubli_mj.robots.cubli.plant import CubliPlant
 
 WHEEL_FEEDBACK = ("none", "velocity", "angle")
 

@@ -52,7 +52,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cubli_mj.controllers.kugle.qekf import DEVEC, DT, I_CONJ, SIGMA_ACC_MTI, VEC, Gamma, Phi
+from cubli_mj.controllers.kugle.qekf import DEVEC, DT, I_CONJ, SIGMA_ACC_MTI, Gamma, Phi
 
 SIGMA2_ENC = 1.0 / 9.0          # (N.7) [tick^2]
 SIGMA2_ACC_ASSUMED = 100.0      # sigma_a of (N.12)/(N.63): not given in the thesis (ASSUMED)

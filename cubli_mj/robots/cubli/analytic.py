@@ -32,8 +32,8 @@ import math
 import numpy as np
 
 from cubli_mj.gyrostat import Gyrostat, WheelFriction
-from cubli_mj.robots.cubli.plant import CubliPlant
 from cubli_mj.robots.cubli.conventions import DIAGONAL
+from cubli_mj.robots.cubli.plant import CubliPlant
 
 #: Bobrow's Gamma (4.112)
 GAMMA = np.array([[1, 1, -1, 0], [1, -1, 0, 1], [-1, 0, -1, 1], [0, 1, 1, 1]], dtype=float)

@@ -8,14 +8,12 @@ integrates is exactly what the parameter file says (after the wheel-inertia repa
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from cubli_mj.mjcf_util import mjcf
 
+from cubli_mj.mjcf_util import mjcf
 from cubli_mj.params import Params
-from cubli_mj.robots.cubli.plant import CubliPlant, physical_wheel_transverse, structure_inertia_cm
 from cubli_mj.robots.cubli.conventions import q_upright
+from cubli_mj.robots.cubli.plant import CubliPlant, physical_wheel_transverse, structure_inertia_cm
 
 AXES = np.eye(3)
 WHEEL_RGBA = (0.20, 0.65, 0.30, 1.0)  # anodized green, Bobrow App. A.2.1

@@ -15,7 +15,7 @@ import numpy as np
 
 from cubli_mj import quaternion as quat
 from cubli_mj.checks import CheckResult, match_poles
-from cubli_mj.linearize import controller_jacobian, linearize_at_rest
+from cubli_mj.linearization import controller_jacobian, linearize_at_rest
 from cubli_mj.mujoco_runs import simulate_open_loop, to_gyrostat_state
 from cubli_mj.params import ParamError, Params
 from cubli_mj.robots.cubli import builder, conventions
@@ -212,7 +212,7 @@ def check_invariants(params: Params) -> list[CheckResult]:
     results = []
     model, data = _mujoco(params)
     plant = CubliPlant.from_params(params, friction=False)
-    exact, thesis = CubliAnalytic(plant, "exact"), CubliAnalytic(plant, "thesis")
+    exact = CubliAnalytic(plant, "exact")
     dt, seconds = model.opt.timestep, 10.0
     # Simulation 2 of 4.5.1: q(0) = identity, omega(0) = (1, 1, 1) (4.130), here with spinning wheels.
     qpos = np.array([1.0, 0, 0, 0, 0, 0, 0])

@@ -31,8 +31,8 @@ import numpy as np
 
 from cubli_mj import quaternion as quat
 from cubli_mj.integrate import rk4_step
-from cubli_mj.robots.cubli.plant import CubliPlant
 from cubli_mj.robots.cubli.conventions import DIAGONAL
+from cubli_mj.robots.cubli.plant import CubliPlant
 
 
 class CubliETH:

@@ -11,9 +11,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
 
-from cubli_mj.sensors import SENSORS_SECTION
+from cubli_mj.params import SIMULATION_SECTION, Field, ParamError, Params, Vector3Field, load_robot_params, optional
 from cubli_mj.resources import model_file
-from cubli_mj.params import SIMULATION_SECTION, Field, optional, ParamError, Params, Vector3Field, load_robot_params
+from cubli_mj.sensors import SENSORS_SECTION
 
 DEFAULT_PARAMS = model_file("cubli.toml")
 

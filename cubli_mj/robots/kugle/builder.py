@@ -1,7 +1,7 @@
 """MJCF model (dm_control.mjcf) of the Kugle ballbot, variant ``ideal``: exactly the thesis's assumptions (§3.2).
 
-Structure (design.md, Kugle notes)
-----------------------------------
+Structure
+---------
 * ``ball``: a body with a free joint ``ball`` resting on the floor plane, its mass M_k and isotropic inertia J_k
   (Kugle Table 2.1) as an explicit inertial at its centre. The sphere geom is its only colliding geom.
 * ``body``: a child of the ball, attached by a ball joint ``body`` at the ball's centre, so its ``qvel`` is

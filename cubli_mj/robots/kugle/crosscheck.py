@@ -3,7 +3,7 @@ of Ch. 5 (``analytic.py``, derived with sympy) and against the thesis's assumpti
 at upright against (J.7)/(J.8)/(J.14) (:func:`linearization_report`). The coupled linearization (J.10)-(J.13)
 (:func:`coupled_linearization_checks`), the planar model of App. K and (S.10) (:func:`planar_checks`) follow.
 
-The ball-floor contact is the only departure from the thesis in the ``ideal`` model (design.md): torsional
+The ball-floor contact is the only departure from the thesis in the ``ideal`` model: torsional
 friction stops yaw spin and the noslip solver suppresses slip. At static states the two models agree to the
 contact's softness; at moving states they agree when the wheel inertia is zero and differ by terms of order
 J_w (r_k/r_w)^2 |omega|^2 when it is not: MuJoCo treats the wheels as inertia on the body's rotation relative to
@@ -20,8 +20,8 @@ import mujoco
 import numpy as np
 
 from cubli_mj import quaternion as quat
-from cubli_mj.integrate import rk4_step
 from cubli_mj.checks import CheckResult, match_poles
+from cubli_mj.integrate import rk4_step
 from cubli_mj.params import Params
 from cubli_mj.robots.kugle import builder, conventions
 from cubli_mj.robots.kugle.analytic import STATE_NAMES, KugleAnalytic
@@ -610,7 +610,7 @@ def planar_checks(params: Params) -> list[CheckResult]:
     out_of_plane = 0.0
     for k in range(steps + 1):
         xs = conventions.thesis_state(data.qpos, data.qvel)
-        q, qd = xs[2:6], xs[8:12]
+        q = xs[2:6]
         omega = KugleAnalytic.body_angular_velocity(xs)
         mj[k] = [xs[0], 2.0 * math.atan2(q[2], q[0]), xs[6], omega[1]]
         out_of_plane = max(out_of_plane, abs(xs[1]), abs(q[1]), abs(q[3]), abs(xs[7]), abs(omega[0]), abs(omega[2]))

@@ -25,16 +25,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cubli_mj import experiments as ex
 from cubli_mj.controllers.kugle.lqr import BalanceLQR
 from cubli_mj.controllers.kugle.references import ChirpReference
-from cubli_mj.controllers.kugle.smc import (ConstantReference, SineReference, SlidingModeController, euler_from_quaternion,
-                                   quaternion_from_euler)
-from cubli_mj import experiments as ex
+from cubli_mj.controllers.kugle.smc import (
+    ConstantReference,
+    SineReference,
+    SlidingModeController,
+    euler_from_quaternion,
+    quaternion_from_euler,
+)
 from cubli_mj.disturbances import Disturbances, Push
 from cubli_mj.robots.kugle import builder
 from cubli_mj.robots.kugle.analytic import KugleAnalytic
-from cubli_mj.robots.kugle.plant import KuglePlant
 from cubli_mj.robots.kugle.conventions import OnThesisState, body_quaternion
+from cubli_mj.robots.kugle.plant import KuglePlant
 from cubli_mj.robots.kugle.robot import ROBOT
 
 SOURCE = "Jespersen"

@@ -1,7 +1,7 @@
 """The Kugle ballbot's parameter schema and the constants of Jespersen's model (numpy only, no MuJoCo).
 
 Seed: T. K. Jespersen, *Kugle - Modelling and Control of a Ball-balancing Robot*, MSc thesis, Aalborg University,
-2019 (``002_6f72ca2ef1d4117c.txt``, read through ``kugle-digest.md``). Everything downstream (builders, the
+2019. Everything downstream (builders, the
 analytic model of Ch. 5, the controllers) takes its numbers from :class:`KuglePlant`, so Table 2.1, Appendix D
 and the omniwheel kinematics (4.12)-(4.40) live here only.
 
@@ -38,7 +38,7 @@ for the symmetric layout. The thesis writes the same map for the ball relative t
 swapped; the exact evaluation of (4.32) used here and in Kugle-MATLAB equals the print only at alpha = 45 deg
 (kugle-digest §10 item 2).
 
-In MuJoCo terms (design.md, Kugle notes): the wheel energy (5.37) 1/2 J_w |theta_dot|^2 is
+In MuJoCo terms: the wheel energy (5.37) 1/2 J_w |theta_dot|^2 is
 1/2 omega_rel^T J_w (r_k/r_w)^2 C^T C omega_rel, an armature on the body-ball joint's three dofs that is diagonal
 for the symmetric layout (:attr:`KuglePlant.armature`), and motor i is an actuator on that joint with gear
 (r_k/r_w) C[i] (:attr:`KuglePlant.actuator_gear`), the transpose of the kinematics by virtual work (5.52)-(5.57).
@@ -54,9 +54,9 @@ from typing import Mapping
 
 import numpy as np
 
-from cubli_mj.sensors import SENSORS_SECTION
+from cubli_mj.params import SIMULATION_SECTION, Field, ParamError, Params, load_robot_params, optional
 from cubli_mj.resources import model_file
-from cubli_mj.params import SIMULATION_SECTION, Field, optional, ParamError, Params, load_robot_params
+from cubli_mj.sensors import SENSORS_SECTION
 
 DEFAULT_PARAMS = model_file("kugle.toml")
 
@@ -296,7 +296,7 @@ class KuglePlant:
         """(4.32)/(4.34) on the pure quaternion ^B omega~_{K'<-B}: [0 | W], 3 x 4 (exact (4.32), see the module doc)."""
         return _readonly(np.hstack([np.zeros((3, 1)), self.W]))
 
-    # --- the body-ball joint of the MuJoCo model (design.md, Kugle notes) --------------------------------------
+    # --- the body-ball joint of the MuJoCo model ---------------------------------------------------------------
 
     @cached_property
     def armature_matrix(self) -> np.ndarray:

@@ -58,8 +58,8 @@ import math
 import numpy as np
 
 from cubli_mj.gyrostat import Gyrostat
-from cubli_mj.robots.pendulum6dof.plant import PendulumPlant
 from cubli_mj.robots.pendulum6dof.conventions import euler_rate_matrix
+from cubli_mj.robots.pendulum6dof.plant import PendulumPlant
 
 
 def newton_euler(plant: PendulumPlant) -> Gyrostat:

@@ -14,7 +14,7 @@ with generalized forces Q = -E^T tau, where (reading off (1))
 maps the angle rates to the paper's body rates. This E is the *space-frame* angular velocity of the fixed-axis
 rotation Rz(psi) Ry(theta) Rx(phi) (Fig. 2(a) rotates "around the X axis", a fixed axis), used in (1) as if
 it were the body-frame one; equivalently, it is minus the body-frame E of R_bw = Rx(-phi) Ry(-theta) Rz(-psi)
-(checked numerically in tests/test_pendulum_scenarios.py). So the paper's convention is ours mirrored, every
+(checked numerically in tests/test_pendulum_conventions.py). So the paper's convention is ours mirrored, every
 sign reversed: its angles are minus the right-handed intrinsic x-y-z angles of the body, its body rates are
 -omega, its torques act on the body with the opposite sign to ours, and its wheel angles are minus the wheels'
 absolute angles. The functions below convert at the boundary; nothing else in the project uses the paper's

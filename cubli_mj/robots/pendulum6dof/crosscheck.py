@@ -17,14 +17,13 @@ import mujoco
 import numpy as np
 
 from cubli_mj import quaternion as quat
-from cubli_mj.integrate import rk4_step
 from cubli_mj.checks import CheckResult, match_poles
-from cubli_mj.linearize import controller_jacobian, linearize_at_rest
+from cubli_mj.integrate import rk4_step
+from cubli_mj.linearization import controller_jacobian, linearize_at_rest
 from cubli_mj.mujoco_runs import simulate_open_loop, to_gyrostat_state
 from cubli_mj.params import Params
 from cubli_mj.robots.pendulum6dof import builder, conventions
-from cubli_mj.robots.pendulum6dof.analytic import (EulerModel, euler_accelerations_from_omega_dot,
-                                                   newton_euler)
+from cubli_mj.robots.pendulum6dof.analytic import EulerModel, euler_accelerations_from_omega_dot, newton_euler
 from cubli_mj.robots.pendulum6dof.plant import PendulumPlant
 
 SEED = 20150  # fixed: the random states are the same on every run

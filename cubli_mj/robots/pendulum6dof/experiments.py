@@ -486,7 +486,6 @@ def largest_recovered_tilt(params, controller: str, lo: float, hi: float, steps:
 def recovery_limit() -> ex.Outcome:
     """The largest phi = theta = psi = X (at rest, wheels at rest) lqr and lqr-exact recover from, by bisection,
     under three sets of limits (:data:`RECOVERY_LIMITS`)."""
-    from cubli_mj.robots.pendulum6dof.robot import ROBOT
 
     base = ex.base_params("pendulum6dof")
     limits = {}

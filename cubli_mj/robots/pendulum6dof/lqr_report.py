@@ -13,7 +13,6 @@ import math
 import numpy as np
 
 from cubli_mj.controllers.linear_quadratic import lqr_gain
-
 from cubli_mj.controllers.pendulum6dof import lqr
 from cubli_mj.params import Params
 from cubli_mj.robots.pendulum6dof.plant import PendulumPlant

@@ -15,8 +15,8 @@ from typing import Mapping
 
 import numpy as np
 
+from cubli_mj.params import SIMULATION_SECTION, Field, ParamError, Params, load_robot_params, optional
 from cubli_mj.resources import model_file
-from cubli_mj.params import SIMULATION_SECTION, Field, optional, ParamError, Params, load_robot_params
 
 DEFAULT_PARAMS = model_file("pendulum6dof.toml")
 

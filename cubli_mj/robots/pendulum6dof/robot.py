@@ -21,7 +21,6 @@ from cubli_mj.robot import PIVOT_AND_THREE_WHEELS, RobotSpec
 from cubli_mj.robots.pendulum6dof import conventions
 
 
-
 class PendulumSpec(RobotSpec):
     name = "pendulum6dof"
     title = ("the 6-DOF reaction-wheel pendulum of Bobrow & Pereira da Silva: a pendulum on a ball joint with "

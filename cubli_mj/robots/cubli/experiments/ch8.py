@@ -21,9 +21,9 @@ import numpy as np
 
 from cubli_mj import experiments as ex
 from cubli_mj import quaternion as quat
+from cubli_mj.controllers.cubli import make_gains
 from cubli_mj.robots.cubli import conventions
 from cubli_mj.robots.cubli.plant import CubliPlant
-from cubli_mj.controllers.cubli import make_gains
 
 SOURCE = "Bobrow Ch. 8"
 START_TILT_DEG = 10.0

@@ -68,7 +68,6 @@ BISECTIONS = 6
 
 
 def _params(gains, extra=None):
-    from cubli_mj.robots.cubli.robot import ROBOT
 
     params = ex.base_params("cubli", gains)
     return params.with_overrides(extra) if extra else params
@@ -130,7 +129,6 @@ def _offset_run(label, gains, controller, kind):
     """Released from 10 deg, 10 s, with the 4 deg equilibrium offset of ``kind``: "com" (the structure's centre
     of mass moved so that the true equilibrium is q_ne at 4 deg, (4.139)) or "sensor" (the attitude sensor turned
     by 4 deg about e_u, so that the controller sees q_u 4 deg away from the truth)."""
-    from cubli_mj.robots.cubli.robot import ROBOT
 
     base = ex.base_params("cubli", gains)
     disturbances, sensor_q = None, None
@@ -153,8 +151,8 @@ def velocity_feedback_wheel_speed(params, tilt) -> float:
     calls upright: u = 0 needs k_dw |omega_w| = 2 k_p tan(phi/2) + omega_n0^2 sin(phi), the second term the
     nominal gravity torque the feedback linearization adds at the attitude it sees (tests/test_cubli_com_offset.py;
     the same for a sensor offset)."""
-    from cubli_mj.robots.cubli.plant import CubliPlant
     from cubli_mj.controllers.cubli import make_gains
+    from cubli_mj.robots.cubli.plant import CubliPlant
 
     g = make_gains(params, "velocity")
     plant = CubliPlant.from_params(params)
@@ -485,8 +483,8 @@ def linear_vs_nonlinear() -> ex.Outcome:
 def net_stiffness(params) -> float:
     """(k_p - omega_n0^2) / omega_n0^2 of the linear law (6.22) on the true plant (omega_n0^2 = m g |r_c| / I_o):
     the stiffness left once gravity, which (6.22) does not cancel, has taken its share."""
-    from cubli_mj.robots.cubli.plant import CubliPlant
     from cubli_mj.controllers.cubli import make_gains
+    from cubli_mj.robots.cubli.plant import CubliPlant
 
     plant = CubliPlant.from_params(params)
     return make_gains(params, "velocity").kp * plant.I_tilt / plant.gravity_stiffness - 1.0

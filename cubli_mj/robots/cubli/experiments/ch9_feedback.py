@@ -17,8 +17,15 @@ import numpy as np
 
 from cubli_mj import experiments as ex
 from cubli_mj.robots.cubli import conventions
-from cubli_mj.robots.cubli.experiments.ch8 import (YAW_RATE, run, thesis_figure, tilt_deg, wheel_norm, window_max,
-                                                   yaw_deg)
+from cubli_mj.robots.cubli.experiments.ch8 import (
+    YAW_RATE,
+    run,
+    thesis_figure,
+    tilt_deg,
+    wheel_norm,
+    window_max,
+    yaw_deg,
+)
 
 SOURCE = "Bobrow §9"
 DURATION = 60.0
@@ -31,7 +38,6 @@ MID, LATE = (15.0, 25.0), (50.0, 60.0)
 
 def com_offset(tilt_deg_: float = OFFSET_DEG) -> tuple[str, ...]:
     """The override that moves the Cubli's upright equilibrium ``tilt_deg_`` off q_u."""
-    from cubli_mj.robots.cubli.robot import ROBOT
 
     d = conventions.com_offset_for_tilt(ex.base_params("cubli", ()), tilt_deg_)
     return ("structure.com_offset=[" + ", ".join(repr(float(x)) for x in d) + "]",)

@@ -68,7 +68,6 @@ def _turning_points(params, traj) -> int:
 
 
 def _run(label, overrides, qvel, duration):
-    from cubli_mj.robots.cubli.robot import ROBOT
 
     params = ex.base_params("cubli", overrides)
     state = (np.concatenate([[1.0, 0.0, 0.0, 0.0], np.zeros(3)]), np.asarray(qvel, float))
@@ -131,7 +130,6 @@ def scenario_451() -> ex.Outcome:
 
 
 def _near(label, overrides) -> ex.SimRun:
-    from cubli_mj.robots.cubli.robot import ROBOT
 
     return ex.simulate("cubli", label, 3.0, controller="backstepping", tilt_deg=NEAR_TILT_DEG,
                        params=ex.base_params("cubli", overrides), overrides=overrides, series=_panels)
@@ -169,7 +167,6 @@ def scenario_452() -> ex.Outcome:
 
 
 def scenario_453() -> ex.Outcome:
-    from cubli_mj.robots.cubli.robot import ROBOT
 
     params = ex.base_params("cubli", UNLIMITED)
     eth = CubliETH(CubliPlant.from_params(params))

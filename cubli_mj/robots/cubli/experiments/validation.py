@@ -33,8 +33,7 @@ from cubli_mj import quaternion as quat
 from cubli_mj.mujoco_runs import to_gyrostat_state
 from cubli_mj.robots.cubli import conventions
 from cubli_mj.robots.cubli.analytic import CubliAnalytic
-from cubli_mj.robots.cubli.crosscheck import (THESIS_PRECESSION_OMEGA, THESIS_PRECESSION_RATES,
-                                              steady_precession_rates)
+from cubli_mj.robots.cubli.crosscheck import THESIS_PRECESSION_OMEGA, THESIS_PRECESSION_RATES, steady_precession_rates
 from cubli_mj.robots.cubli.plant import CubliPlant
 
 SOURCE = "Bobrow §4.5"
@@ -617,7 +616,6 @@ def poinsot() -> ex.Outcome:
     The momentum H along the principal axes lies on the sphere |H| = const and on the energy ellipsoid
     H_1^2/I_o + H_2^2/I_o + H_3^2/I = 2T (4.149); fig36-polhode.png draws the angular velocity's tip, the
     polhode, on the energy ellipsoid I_o w_1^2 + I_o w_2^2 + I w_3^2 = 2T of omega-space."""
-    from cubli_mj.robots.cubli.robot import ROBOT
 
     params = ex.base_params("cubli", NO_GRAVITY)
     plant = CubliPlant.from_params(params, friction=False)
