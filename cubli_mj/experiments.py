@@ -191,10 +191,10 @@ def base_params(robot_name: str, overrides: Sequence[str] = ()):
     return resolve_params(get_robot(robot_name), _SUBSTITUTE.get().params, overrides)
 
 
-def simulate(robot_name: str, label: str, duration: float, *, controller: str | None = None,
-             controller_object=None, tilt_deg: float | None = None, state=None, overrides: Sequence[str] = (),
-             params=None, disturbances=None, seed: int = 0, series: Callable | None = None,
-             estimator: str = "none") -> SimRun:
+def logged_run(robot_name: str, label: str, duration: float, *, controller: str | None = None,
+               controller_object=None, tilt_deg: float | None = None, state=None, overrides: Sequence[str] = (),
+               params=None, disturbances=None, seed: int = 0, series: Callable | None = None,
+               estimator: str = "none") -> SimRun:
     """Simulate one run of an experiment through :func:`cubli_mj.make`, exactly as ``cubli-mj simulate`` would:
     the initial ``state`` (qpos, qvel) or ``tilt_deg``; a controller name (``controller``) or object
     (``controller_object``), either replaced by :func:`run_experiment`'s substitute; ``params`` (default

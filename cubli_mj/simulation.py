@@ -29,10 +29,10 @@ from cubli_mj.params import ParamError
 
 
 class Controller(Protocol):
-    """A control law: sees the time and the state (robot's qpos/qvel layout, as lists of floats) and returns
-    the motor torques. Implementations live in ``controllers/`` and import no MuJoCo."""
-
-    name: str
+    """A control law: ``reset()`` before a run, then ``__call__(t, qpos, qvel)`` at each control tick with the time
+    [s] and the state (the robot's qpos/qvel layout, as lists of floats), returning the motor torques [N m]. The
+    shipped ones live in ``controllers/`` and import no MuJoCo; a user's own runs the same way (``cubli_mj.make(
+    robot, controller=obj)``). A ``name`` attribute, if any, names it in the summaries."""
 
     def reset(self) -> None: ...
 

@@ -167,7 +167,7 @@ def run_scenario(label: str, controller: str, plant_params, nominal_params, refe
     ``nominal_params`` tracking ``reference``, for ``duration`` seconds."""
     ctrl = make_controller(controller, nominal_params, reference)
     keep = {}
-    sim = ex.simulate("kugle", label, duration, controller_object=ctrl, params=plant_params,
+    sim = ex.logged_run("kugle", label, duration, controller_object=ctrl, params=plant_params,
                       state=start_state(plant_params, start_deg), series=_panels(reference, keep))
     return ScenarioRun(sim, keep["rpy"], reference, ctrl.gains, np.array(ctrl.t), np.array(ctrl.S) if ctrl.S else None)
 
@@ -870,7 +870,7 @@ def estimators_in_the_loop() -> ex.Outcome:
     from cubli_mj.run import estimation_errors
 
     def run(label, controller, estimator, start, disturbances=None):
-        return ex.simulate("kugle", label, ESTIMATION_DURATION, controller=controller, tilt_deg=start,
+        return ex.logged_run("kugle", label, ESTIMATION_DURATION, controller=controller, tilt_deg=start,
                            estimator=estimator, disturbances=disturbances)
 
     smc = run("SMC on the QEKF", "smc", "qekf", ESTIMATION_START_DEG)

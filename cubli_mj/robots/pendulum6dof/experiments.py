@@ -62,7 +62,7 @@ def settling_times(traj, x) -> list[float | None]:
 def run(label, controller, duration, *, tilt_deg=START_DEG, overrides=(), disturbances=None, params=None,
         controller_object=None) -> ex.SimRun:
     """One pendulum run from phi = theta = psi = ``tilt_deg`` at rest."""
-    return ex.simulate(ROBOT_NAME, label, duration, controller=controller, tilt_deg=tilt_deg,
+    return ex.logged_run(ROBOT_NAME, label, duration, controller=controller, tilt_deg=tilt_deg,
                        overrides=overrides, disturbances=disturbances, params=params,
                        controller_object=controller_object)
 

@@ -83,7 +83,7 @@ def run(label: str, controller: str | None, duration: float, overrides=(), *, ti
         omega=(0.0, 0.0, 0.0), disturbances=None, params=None, controller_object=None) -> ex.SimRun:
     """One simulation from rest at ``tilt`` deg (q_ne (4.139)), optionally with a body rate ``omega``; a
     controller object (``controller_object``, on ``params``) may stand for the named controller."""
-    return ex.simulate("cubli", label, duration, controller=controller, state=conventions.initial_state(tilt, omega),
+    return ex.logged_run("cubli", label, duration, controller=controller, state=conventions.initial_state(tilt, omega),
                        overrides=overrides, disturbances=disturbances, series=panels, params=params,
                        controller_object=controller_object)
 

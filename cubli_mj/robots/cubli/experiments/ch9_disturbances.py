@@ -121,7 +121,7 @@ def _overshoot(x) -> float:
 
 def pushed_run(label, params, controller, state, pushes, duration, gains_overrides) -> ex.SimRun:
     """One run with ``pushes`` on the structure."""
-    return ex.simulate("cubli", label, duration, controller=controller, state=state, params=params,
+    return ex.logged_run("cubli", label, duration, controller=controller, state=state, params=params,
                        overrides=gains_overrides, disturbances=Disturbances(pushes=tuple(pushes)), series=panels)
 
 
@@ -139,7 +139,7 @@ def _offset_run(label, gains, controller, kind):
         params = base
         sensor = SensorOffset(rotation=tuple(-math.radians(OFFSET_DEG) * conventions.E_UP))
         disturbances, sensor_q = Disturbances(sensor=sensor), np.array(sensor.quaternion())
-    run = ex.simulate("cubli", label, 10.0, controller=controller, tilt_deg=RELEASE_TILT_DEG, params=params,
+    run = ex.logged_run("cubli", label, 10.0, controller=controller, tilt_deg=RELEASE_TILT_DEG, params=params,
                       disturbances=disturbances, series=panels)
     true_tilt = tilt_deg(run.trajectory)
     seen = None if sensor_q is None else quaternion_tilt_deg(quat.multiply(run.trajectory.qpos[:, :4], sensor_q))
@@ -206,7 +206,7 @@ def _fig_offset(runs):
 
 def disturbance_rejection() -> ex.Outcome:
     """§9.1 / Fig. 66."""
-    quiet = ex.simulate("cubli", "released, no push", 10.0, controller="nonlinear", tilt_deg=RELEASE_TILT_DEG,
+    quiet = ex.logged_run("cubli", "released, no push", 10.0, controller="nonlinear", tilt_deg=RELEASE_TILT_DEG,
                         params=_params(THESIS_GAINS), overrides=THESIS_GAINS, series=panels)
     pushes = (Push(PUSH_TIMES_S[0], PUSH_DURATION_S, INCLINATION_PUSH_NM),
               Push(PUSH_TIMES_S[1], PUSH_DURATION_S, YAW_PUSH_NM))
@@ -371,7 +371,7 @@ def motor_disturbance_run(controller, gains, torque, duration=None, label=None, 
     d = MOTOR_DISTURBANCE
     duration = d["duration_s"] if duration is None else duration
     disturbances = Disturbances(motor_offsets=(MotorOffset((torque, torque, 0.0), d["t_start_s"], duration),))
-    return ex.simulate("cubli", label or f"{controller} {gains[0]} {torque:g}",
+    return ex.logged_run("cubli", label or f"{controller} {gains[0]} {torque:g}",
                        sim_duration or d["t_start_s"] + RECOVERY_TIME_S, controller=controller, tilt_deg=0.0,
                        params=_params(gains), overrides=gains, disturbances=disturbances, series=panels)
 

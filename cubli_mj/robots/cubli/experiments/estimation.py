@@ -31,7 +31,7 @@ def _misaligned(deg: float) -> tuple[str, ...]:
 
 
 def _run(controller: str, label: str) -> ex.SimRun:
-    return ex.simulate("cubli", label, DURATION, controller=controller, tilt_deg=START_TILT_DEG,
+    return ex.logged_run("cubli", label, DURATION, controller=controller, tilt_deg=START_TILT_DEG,
                        overrides=_misaligned(MISALIGNMENT_DEG), estimator="complementary")
 
 

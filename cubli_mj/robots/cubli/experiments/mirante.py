@@ -71,7 +71,7 @@ def _run(label, overrides, qvel, duration):
 
     params = ex.base_params("cubli", overrides)
     state = (np.concatenate([[1.0, 0.0, 0.0, 0.0], np.zeros(3)]), np.asarray(qvel, float))
-    return ex.simulate("cubli", label, duration, controller="backstepping", state=state, params=params,
+    return ex.logged_run("cubli", label, duration, controller="backstepping", state=state, params=params,
                        overrides=overrides, series=_panels)
 
 
@@ -131,7 +131,7 @@ def scenario_451() -> ex.Outcome:
 
 def _near(label, overrides) -> ex.SimRun:
 
-    return ex.simulate("cubli", label, 3.0, controller="backstepping", tilt_deg=NEAR_TILT_DEG,
+    return ex.logged_run("cubli", label, 3.0, controller="backstepping", tilt_deg=NEAR_TILT_DEG,
                        params=ex.base_params("cubli", overrides), overrides=overrides, series=_panels)
 
 

@@ -126,7 +126,7 @@ def _run(label: str, duration: float, q, omega, wheels_still_in_space: bool = Tr
     the thesis's "fixed" wheels, see the module docstring) or at rest relative to the structure."""
     omega = np.asarray(omega, float)
     qvel = np.concatenate([omega, -omega if wheels_still_in_space else np.zeros(3)])
-    return ex.simulate("cubli", label, duration, controller="none", overrides=overrides,
+    return ex.logged_run("cubli", label, duration, controller="none", overrides=overrides,
                        state=(np.concatenate([q, np.zeros(3)]), qvel), series=_panels)
 
 
