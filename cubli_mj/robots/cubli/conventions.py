@@ -1,8 +1,10 @@
-"""Named orientations and initial states of the Cubli (Bobrow 4.5.2), numpy only.
+"""The Cubli's state conventions: its layout, named orientations and initial states (Bobrow 4.5.2), numpy only.
 
-State layout everywhere: ``qpos = [q_w, q_x, q_y, q_z, theta_1, theta_2, theta_3]`` (the pivot's quaternion,
-then the wheel angles relative to the structure) and ``qvel = [omega_x, omega_y, omega_z, omega_1, omega_2,
-omega_3]`` (body angular velocity in the body frame, then the wheel rates relative to the structure).
+State layout everywhere (MuJoCo and every controller): ``qpos = [q_w, q_x, q_y, q_z, theta_1, theta_2,
+theta_3]`` (the pivot's quaternion, body -> world, then the wheel angles relative to the structure [rad]),
+``qvel = [omega_x, omega_y, omega_z, omega_1, omega_2, omega_3]`` (body angular velocity in the body frame,
+then the wheel rates relative to the structure [rad/s]) and ``ctrl = [tau_1, tau_2, tau_3]`` (motor torque on
+wheel i about body axis i [N m]; the reaction acts on the structure).
 """
 
 from __future__ import annotations

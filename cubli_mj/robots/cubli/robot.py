@@ -1,16 +1,7 @@
 """The Cubli as the shared machinery sees it (:class:`cubli_mj.robot.RobotSpec`): Bobrow's cube balancing on a
 vertex, its model's passive forces, initial states and logs. Its controllers are in ``controllers/cubli/``.
 
-Layout (``conventions.py``; also in the README):
-
-=========  ========================================================================================
-``qpos``   ``[q_w, q_x, q_y, q_z, theta_1, theta_2, theta_3]``: the pivot's quaternion (body -> world), then
-           the wheel angles relative to the structure [rad]
-``qvel``   ``[omega_x, omega_y, omega_z, omega_1, omega_2, omega_3]``: the structure's angular velocity in the
-           body frame, then the wheel rates relative to the structure [rad/s]
-``ctrl``   ``[tau_1, tau_2, tau_3]``: motor torque on wheel i about body axis i [N m]; the reaction acts on
-           the structure
-=========  ========================================================================================
+The state layout (qpos, qvel, ctrl) is documented in ``conventions.py`` (and the README).
 """
 
 from __future__ import annotations

@@ -5,17 +5,8 @@ joint). Each variant is a :class:`Variant`: its model, its state conversions and
 controllers (``controllers/kugle/``) work on the thesis's state (5.97) and are fed through the variant's
 conversion (:class:`conventions.OnThesisState`).
 
-Layout of the ideal variant (``conventions.py``; also in the README):
-
-=========  ========================================================================================
-``qpos``   ``[x, y, z, qk_w, qk_x, qk_y, qk_z, qr_w, qr_x, qr_y, qr_z]``: the ball's free joint ``ball`` (centre
-           position, orientation), then the body's ball joint ``body``: its rotation relative to the ball
-``qvel``   ``[vx, vy, vz, wk_x, wk_y, wk_z, w_x, w_y, w_z]``: the ball's linear and (ball-frame) angular velocity,
-           then the body's angular velocity relative to the ball, in the body frame
-``ctrl``   ``[tau_1, tau_2, tau_3]``: output-shaft torques of the three omniwheel motors [N m] (thesis's tau_0..2)
-=========  ========================================================================================
-
-The rollers variant's qpos and qvel are longer; its runs write the joint names but not these labels.
+The state layout (qpos, qvel, ctrl) is documented in ``conventions.py`` (and the README).
+The rollers variant's qpos and qvel are longer; its runs write the joint names but not the labels.
 """
 
 from __future__ import annotations

@@ -1,15 +1,6 @@
 """The 6-DOF reaction-wheel pendulum as the shared machinery sees it.
 
-Layout (also in the README):
-
-=========  ========================================================================================
-``qpos``   ``[q_w, q_x, q_y, q_z, theta_1, theta_2, theta_3]``: the ball joint's quaternion (body -> world), then
-           the wheel angles relative to the body [rad]
-``qvel``   ``[omega_x, omega_y, omega_z, omega_1, omega_2, omega_3]``: body angular velocity in the body frame,
-           then the wheel rates relative to the body [rad/s]
-``ctrl``   ``[tau_1, tau_2, tau_3]``: motor torque on wheel i (axes x, y, z at P) [N m]; the reaction acts on
-           the body. The paper's tau has the opposite sign (``conventions.py``).
-=========  ========================================================================================
+The state layout (qpos, qvel, ctrl) is documented in ``conventions.py`` (and the README).
 """
 
 from __future__ import annotations
