@@ -212,17 +212,12 @@ def _disturbances(args):
 def cmd_simulate(args) -> int:
     from cubli_mj.sim import make
 
-    robot, params = _load(args)
-    controller = args.controller or robot.controllers[0]
-    robot.check_controller(controller)
-    if args.estimator != "none":
-        robot.check_estimator(args.estimator)
+    sim = make(args.robot, controller=args.controller, estimator=args.estimator, params=args.params,
+               overrides=args.set)
     disturbances = _disturbances(args)
-    out = args.out if args.out is not None else Path("runs") / f"{robot.name}-{controller}"
+    out = args.out if args.out is not None else Path("runs") / f"{sim.robot.name}-{sim.controller_name}"
     if out.exists() and not out.is_dir():
         raise ParamError(f"--out {out}: exists and is not a directory")
-    sim = make(robot.name, controller=controller, estimator=args.estimator, params=params)
-    sim.overrides = tuple(args.set)
     sim.initial_state(args.tilt)  # a bad --tilt fails before any directory is made
     try:
         out.mkdir(parents=True, exist_ok=True)

@@ -211,7 +211,6 @@ def logged_run(robot_name: str, label: str, duration: float, *, controller: str 
     chosen = substitute if substitute is not None else (controller_object if controller_object is not None
                                                         else controller)
     sim = make(robot_name, controller=chosen, estimator=estimator, params=params)
-    sim.overrides = tuple(overrides)  # the summary records the experiment's overrides
     run = sim.run(duration, tilt_deg=tilt_deg, state=state, seed=seed, disturbances=disturbances)
     panels = (series or sim.robot.log_series)(params, run.trajectory)
     if run.trajectory.estimated_qpos is not None:

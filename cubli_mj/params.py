@@ -134,14 +134,16 @@ class Params:
     """A validated parameter set: ``params.<section>.<key>``, plus where it came from.
 
     ``defaulted`` lists the ``section.key`` entries the source did not set, which were taken from the robot's
-    shipped parameter file (so files saved before a key existed keep loading)."""
+    shipped parameter file (so files saved before a key existed keep loading); ``overrides`` the
+    ``section.key=value`` changes applied since, in order (what a run's summary records)."""
 
     def __init__(self, robot: str, schema: Schema, values: Mapping[str, Mapping[str, Any]], source: str,
-                 defaulted: Iterable[str] = ()):
+                 defaulted: Iterable[str] = (), overrides: Iterable[str] = ()):
         self.robot = robot
         self.schema = schema
         self.source = source
         self.defaulted = tuple(defaulted)
+        self.overrides = tuple(overrides)
         self._values = {s: dict(v) for s, v in values.items()}
         self._derived: dict = {}
         for s, v in self._values.items():
@@ -159,13 +161,25 @@ class Params:
     def as_dict(self) -> dict[str, dict[str, Any]]:
         return {s: dict(v) for s, v in self._values.items()}
 
-    def with_overrides(self, overrides: Mapping[str, Any]) -> "Params":
-        """A copy with ``{"section.key": value}`` applied (values already parsed)."""
+    def with_overrides(self, overrides: Mapping[str, Any], texts: Iterable[str] | None = None) -> "Params":
+        """A copy with ``{"section.key": value}`` applied (values already parsed); ``texts`` are the overrides as
+        the user wrote them (``--set`` strings), recorded in ``overrides`` (default: ``key=value`` of each)."""
         values = self.as_dict()
         for dotted, raw in overrides.items():
             section, key = _split_key(dotted, self.schema, where="--set")
             values[section][key] = self.schema[section][key].coerce(raw, f"--set {dotted}")
-        return Params(self.robot, self.schema, values, self.source + " + overrides", self.defaulted)
+        written = tuple(texts) if texts is not None else tuple(f"{k}={_as_text(v)}" for k, v in overrides.items())
+        return Params(self.robot, self.schema, values, self.source + " + overrides", self.defaulted,
+                      self.overrides + written)
+
+
+def _as_text(value: Any) -> str:
+    """A value as ``--set`` would take it (TOML: true/false, numbers, [x, y, z], bare strings)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_as_text(v) for v in value) + "]"
+    return str(value)
 
 
 def _split_key(dotted: str, schema: Schema, where: str) -> tuple[str, str]:
@@ -254,10 +268,11 @@ def params_from_mapping(robot: str, schema: Schema, raw: Mapping[str, Any], sour
             else:
                 raise ParamError(f"{source}: missing key {key!r} in [{section}] ({field.doc})")
     params = Params(robot, schema, values, source, defaulted)
+    overrides = list(overrides)
     parsed = dict(parse_override(o) for o in overrides)
     for key in parsed:
         _split_key(key, schema, where="--set")
-    return params.with_overrides(parsed) if parsed else params
+    return params.with_overrides(parsed, overrides) if parsed else params
 
 
 def load_robot_params(robot: str, schema: Schema, shipped: Path, source: Path | str | Mapping | None = None,

@@ -47,7 +47,7 @@ INTEGRATORS = {0: "Euler", 1: "RK4", 2: "implicit", 3: "implicitfast"}
 
 
 def summarize(robot, params, model, controller, traj: Trajectory, requested_duration: float, tilt_deg0: float,
-              seed: int, overrides: Sequence[str], tilt_rad=None) -> dict:
+              seed: int, tilt_rad=None) -> dict:
     """The run's ``summary.json`` (the design card's required keys, then details); ``tilt_rad`` is the model's
     tilt function (default the robot's)."""
     tilt = np.degrees([(tilt_rad or robot.tilt_rad)(q) for q in traj.qpos])
@@ -78,7 +78,7 @@ def summarize(robot, params, model, controller, traj: Trajectory, requested_dura
         "integrator": INTEGRATORS.get(int(model.opt.integrator), str(model.opt.integrator)),
         "seed": seed,
         "params_file": params.source.split(" + ")[0],
-        "overrides": list(overrides),
+        "overrides": list(params.overrides),
         "params_defaulted": list(params.defaulted),
         "mujoco_warnings": traj.warnings,
         "samples": int(len(traj.t)),

@@ -33,7 +33,7 @@ def resolve_params(robot, params: Params | str | Path | Mapping | None, override
             return params
         from cubli_mj.params import parse_override
 
-        return params.with_overrides(dict(parse_override(o) for o in overrides))
+        return params.with_overrides(dict(parse_override(o) for o in overrides), overrides)
     return robot.load_params(params, overrides)
 
 
@@ -72,7 +72,7 @@ def make(robot: str, *, controller=None, estimator: str | None = None,
     else:
         _check_controller_object(controller)
         ctrl = controller
-    return Sim(spec, resolved, ctrl, "none" if estimator in (None, "none") else estimator, tuple(overrides))
+    return Sim(spec, resolved, ctrl, "none" if estimator in (None, "none") else estimator)
 
 
 class Sim:
@@ -83,9 +83,8 @@ class Sim:
     :meth:`reset` then :meth:`step`, reading :attr:`state` (and ``sim.data`` for anything MuJoCo computes).
     """
 
-    def __init__(self, robot, params: Params, controller, estimator: str = "none", overrides: Sequence[str] = ()):
-        self.robot, self.params, self.controller = robot, params, controller
-        self.estimator, self.overrides = estimator, tuple(overrides)
+    def __init__(self, robot, params: Params, controller, estimator: str = "none"):
+        self.robot, self.params, self.controller, self.estimator = robot, params, controller, estimator
         self.plant = robot.plant(params)
         self.simulation = robot.make_simulation(params, controller, estimator)
         self.tilt_rad = robot.tilt_function(params)
@@ -183,6 +182,6 @@ class Sim:
         requested_tilt = math.degrees(self.tilt_rad(qpos)) if tilt_deg is None and state is not None else (
             self.robot.start_tilt_deg(self.controller_name) if tilt_deg is None else tilt_deg)
         summary = summarize(self.robot, self.params, self.model, self.controller, traj, duration, requested_tilt,
-                            seed, self.overrides, self.tilt_rad)
+                            seed, self.tilt_rad)
         add_run_details(self.robot, summary, traj, self.estimator, disturbances)
         return Run(self.robot, self.params, self.model, traj, summary, self.tilt_rad)
