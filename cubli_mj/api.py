@@ -21,27 +21,59 @@ __all__ = ["make", "Sim", "Run", "Controller", "list_robots", "list_controllers"
 
 
 def list_robots() -> dict[str, str]:
-    """The robots, ``{name: one-line description}``, in registry order."""
+    """The robots.
+
+    Returns:
+        ``{name: one-line description}`` in registry order; the names are what :func:`make` takes.
+    """
     return {name: get_robot(name).title for name in ROBOTS}
 
 
 def list_controllers(robot: str) -> tuple[str, ...]:
-    """The shipped controller names of ``robot``; the first is the default."""
+    """The shipped controllers of a robot.
+
+    Args:
+        robot: a robot name (:func:`list_robots`).
+
+    Returns:
+        The controller names; the first is the default of :func:`make`, the last is ``"none"`` (zero torque).
+    """
     return get_robot(robot).controllers
 
 
 def list_estimators(robot: str) -> tuple[str, ...]:
-    """The estimator names of ``robot`` (besides "none")."""
+    """The estimators of a robot.
+
+    Args:
+        robot: a robot name (:func:`list_robots`).
+
+    Returns:
+        The estimator names :func:`make` takes besides ``"none"`` (empty for a robot without sensor models).
+    """
     return get_robot(robot).estimators
 
 
 def load_params(robot: str, params: Params | str | Path | Mapping | None = None, overrides=()) -> Params:
-    """The validated parameter set of ``robot`` (see :func:`make` for what ``params`` may be)."""
+    """A robot's validated parameter set.
+
+    Args:
+        robot: a robot name.
+        params: None, a TOML file path, a ``{section: {key: value}}`` dict or a :class:`Params` (see :func:`make`).
+        overrides: ``"section.key=value"`` strings applied on top, in the file's units (SI).
+
+    Returns:
+        A read-only :class:`Params` (``params.<section>.<key>``); ParamError on bad input.
+    """
     return resolve_params(get_robot(robot), params, overrides)
 
 
 def list_experiments() -> dict[str, dict]:
-    """The seeds' experiments, ``{name: {"robot", "source", "title", "slow"}}``."""
+    """The seeds' experiments.
+
+    Returns:
+        ``{name: {"robot", "source", "title", "slow"}}`` in registry order; the names are what
+        :func:`run_experiment` takes.
+    """
     from cubli_mj import experiments
 
     return {x.name: {"robot": x.robot, "source": x.source, "title": x.title, "slow": x.slow}
@@ -76,20 +108,39 @@ def _robot_module(robot: str, module: str):
 
 
 def crosscheck(robot: str, params: Params | str | Path | Mapping | None = None, overrides=()) -> list:
-    """The cross-check triangle of ``robot`` (MuJoCo against the analytic model and the seed's numbers): a list
-    of :class:`cubli_mj.checks.CheckResult`, each with its error, tolerance and pass/fail."""
+    """The cross-check triangle of a robot: MuJoCo against the analytic model and the seed's numbers.
+
+    Args:
+        robot, params, overrides: as for :func:`load_params`.
+
+    Returns:
+        A list of :class:`cubli_mj.checks.CheckResult`, each with its error and tolerance (in its ``unit``) and
+        whether it passed.
+    """
     return _robot_module(robot, "crosscheck").run_all(load_params(robot, params, overrides))
 
 
 def linearize(robot: str, params: Params | str | Path | Mapping | None = None, overrides=()) -> dict:
-    """The open-loop A, B and eigenvalues at upright from MuJoCo, the analytic model and the seed:
-    ``{"json": ..., "text": ...}``."""
+    """The open-loop linearization at upright from MuJoCo, the analytic model and the seed.
+
+    Args:
+        robot, params, overrides: as for :func:`load_params`.
+
+    Returns:
+        ``{"json": A, B and eigenvalues [1/s] of each, "text": the table the CLI prints}``.
+    """
     return _robot_module(robot, "crosscheck").linearization_report(load_params(robot, params, overrides))
 
 
 def lqr_report(robot: str, params: Params | str | Path | Mapping | None = None, overrides=()) -> dict:
-    """The robot's LQR design against the seed's gains: ``{"json": ..., "text": ...}``; ParamError for a robot
-    without one."""
+    """A robot's LQR design against the seed's printed gains, with the wheel-feedback stability bounds.
+
+    Args:
+        robot, params, overrides: as for :func:`load_params`.
+
+    Returns:
+        ``{"json": the gains and bounds, "text": the table the CLI prints}``; ParamError for a robot without one.
+    """
     spec = get_robot(robot)
     with_lqr = [n for n in ROBOTS if importlib.util.find_spec(f"{get_robot(n).package}.lqr_report") is not None]
     if robot not in with_lqr:
