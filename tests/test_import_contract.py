@@ -28,7 +28,7 @@ LAYER_RULES = [
     *[(p, 4, L4) for p in ("cubli_mj.robots.*.experiments", "cubli_mj.robots.*.experiments.*")],
     *[(p, 0, L0) for p in ("cubli_mj.controllers", "cubli_mj.controllers.*", "cubli_mj.params",
                            "cubli_mj.quaternion", "cubli_mj.integrate", "cubli_mj.gyrostat", "cubli_mj.resources",
-                           "cubli_mj.fileio", "cubli_mj.models", "cubli_mj.sensors", "cubli_mj.robots.*.plant",
+                           "cubli_mj.fileio", "cubli_mj.models", "cubli_mj.sensors", "cubli_mj.elementwise", "cubli_mj.robots.*.plant",
                            "cubli_mj.robots.*.analytic", "cubli_mj.robots.*.conventions", "cubli_mj.robots.*.eth_model",
                            "cubli_mj.robots.*.model_generated")],
     *[(p, 1, L1) for p in ("cubli_mj.mjcf_util", "cubli_mj.urdf_util", "cubli_mj.robots.*.builder",
@@ -38,7 +38,7 @@ LAYER_RULES = [
                            "cubli_mj.rerun_log")],
     *[(p, 2, L2) for p in ("cubli_mj.robot", "cubli_mj.robots", "cubli_mj.robots.*.robot",
                            *(f"cubli_mj.robots.{r}" for r in ROBOTS))],
-    *[(p, 3, L3) for p in ("cubli_mj.run", "cubli_mj.sim")],
+    *[(p, 3, L3) for p in ("cubli_mj.run", "cubli_mj.sim", "cubli_mj.fleet")],
     *[(p, 4, L4) for p in ("cubli_mj.robots.*.crosscheck", "cubli_mj.robots.*.lqr_report",
                            "cubli_mj.experiments")],
     *[(p, 5, L5) for p in ("cubli_mj.api", "cubli_mj", "cubli_mj.bench")],
@@ -47,6 +47,7 @@ LAYER_RULES = [
 
 FORBIDDEN_IN_CONTROLLERS = {"mujoco", "dm_control", "rerun", "yourdfpy", "matplotlib"}
 CONTROLLER_MAY_IMPORT = ["cubli_mj.controllers", "cubli_mj.controllers.*", "cubli_mj.params", "cubli_mj.quaternion",
+                         "cubli_mj.elementwise",
                          "cubli_mj.integrate", "cubli_mj.gyrostat", "cubli_mj.robots",
                          *(f"cubli_mj.robots.{r}{sub}" for r in ("cubli", "pendulum6dof", "kugle")
                            for sub in ("", ".plant", ".analytic", ".conventions", ".eth_model", ".model_generated"))]

@@ -1,14 +1,14 @@
 """Bobrow's nonlinear Cubli controller: feedback linearization (6.1) around the quaternion state regulator of
 Paielli and Bach (6.19), optionally with wheel-velocity (6.28) or wheel-angle (6.37) feedback.
 
-Written in plain floats (no numpy) because it runs in the simulation's control callback at 1 kHz.
+Written in plain floats (no numpy) because it runs in the simulation's control callback at 1 kHz; elementwise
+(``cubli_mj/elementwise.py``), so the fleet engine runs the same code on arrays of states.
 """
 
 from __future__ import annotations
 
-import math
-
 from cubli_mj.controllers.cubli.gains import Gains
+from cubli_mj.elementwise import away_from_zero, sign, sqrt
 from cubli_mj.robots.cubli.plant import CubliPlant
 
 WHEEL_FEEDBACK = ("none", "velocity", "angle")
@@ -38,15 +38,15 @@ class ConstantAttitude:
 
 
 def friction_torque(plant: CubliPlant, w: float) -> float:
-    """tau_f(w) (4.123) for one wheel."""
-    if w > 0.0:
-        return plant.tau_c + plant.b_w * w + plant.c_d * w * w
-    if w < 0.0:
-        return -(plant.tau_c - plant.b_w * w + plant.c_d * w * w)
-    return 0.0
+    """tau_f(w) (4.123) for one wheel: sign(w) (tau_c + c_d w^2) + b_w w, zero at rest (summed in the order
+    tau_c + b_w |w| + c_d w^2, times the sign)."""
+    s = sign(w)
+    return s * plant.tau_c + plant.b_w * w + s * plant.c_d * w * w
 
 
 class QuaternionRegulator:
+    elementwise = True
+
     """tau = feedback linearization (6.1) with u from (6.19) / (6.28) / (6.37).
 
     ``wheel_feedback``: ``"none"`` (6.19), ``"velocity"`` (6.28, adds -k_dw omega_w) or ``"angle"`` (6.37,
@@ -83,7 +83,7 @@ class QuaternionRegulator:
         e1 = q0 * r1 - q1 * r0 - q2 * r3 + q3 * r2
         e2 = q0 * r2 - q2 * r0 - q3 * r1 + q1 * r3
         e3 = q0 * r3 - q3 * r0 - q1 * r2 + q2 * r1
-        n = (e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3) ** 0.5
+        n = sqrt(e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3)
         e0, e1, e2, e3 = e0 / n, e1 / n, e2 / n, e3 / n
 
         if wrx or wry or wrz:
@@ -94,7 +94,7 @@ class QuaternionRegulator:
 
         # state regulator (6.19) + wheel feedback (6.28)/(6.37)
         # the Gibbs vector q_e/q_e0 (6.16) is singular at a 180 deg error; keep its sign, bound its size
-        e0 = math.copysign(max(abs(e0), 1e-9), e0)
+        e0 = away_from_zero(e0, 1e-9)
         k = 2.0 * (kp - 0.25 * (ex * ex + ey * ey + ez * ez)) / e0
         u1 = k * e1 + kd * ex + (ey * wz - ez * wy) + arx - self.kpw * th1 - self.kdw * w1
         u2 = k * e2 + kd * ey + (ez * wx - ex * wz) + ary - self.kpw * th2 - self.kdw * w2

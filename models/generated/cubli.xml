@@ -20,19 +20,19 @@
       <geom name="structure" class="/" type="box" contype="0" conaffinity="0" group="1" size="0.075 0.075 0.075" density="0" pos="0.075 0.075 0.075" rgba="0.55 0.5600000000000001 0.6 0.3"/>
       <geom name="pivot_vertex" class="/" type="sphere" contype="0" conaffinity="0" group="1" size="0.006" density="0" rgba="0.1 0.1 0.1 1"/>
       <body name="wheel_1" pos="0 0.075 0.075">
-        <joint name="wheel_1" class="/" type="hinge" axis="1 0 0" damping="1.06e-05" frictionloss="0.00246"/>
+        <joint name="wheel_1" class="/" type="hinge" axis="1 0 0" damping="1.06e-05 1.7e-08" frictionloss="0.00246"/>
         <inertial pos="0 0 0" mass="0.15" diaginertia="0.000125 6.25e-05 6.25e-05"/>
         <geom name="wheel_1_disc" class="/" type="cylinder" contype="0" conaffinity="0" size="0.055 0.0025" density="0" pos="0.0125 0 0" zaxis="1 0 0" rgba="0.2 0.65 0.3 1"/>
         <geom name="wheel_1_spoke" class="/" type="box" contype="0" conaffinity="0" size="0.004 0.0495 0.004" density="0" pos="0.0175 0 0" rgba="0.95 0.95 0.95 1"/>
       </body>
       <body name="wheel_2" pos="0.075 0 0.075">
-        <joint name="wheel_2" class="/" type="hinge" axis="0 1 0" damping="1.06e-05" frictionloss="0.00246"/>
+        <joint name="wheel_2" class="/" type="hinge" axis="0 1 0" damping="1.06e-05 1.7e-08" frictionloss="0.00246"/>
         <inertial pos="0 0 0" mass="0.15" diaginertia="6.25e-05 0.000125 6.25e-05"/>
         <geom name="wheel_2_disc" class="/" type="cylinder" contype="0" conaffinity="0" size="0.055 0.0025" density="0" pos="0 0.0125 0" zaxis="0 1 0" rgba="0.2 0.65 0.3 1"/>
         <geom name="wheel_2_spoke" class="/" type="box" contype="0" conaffinity="0" size="0.004 0.004 0.0495" density="0" pos="0 0.0175 0" rgba="0.95 0.95 0.95 1"/>
       </body>
       <body name="wheel_3" pos="0.075 0.075 0">
-        <joint name="wheel_3" class="/" type="hinge" axis="0 0 1" damping="1.06e-05" frictionloss="0.00246"/>
+        <joint name="wheel_3" class="/" type="hinge" axis="0 0 1" damping="1.06e-05 1.7e-08" frictionloss="0.00246"/>
         <inertial pos="0 0 0" mass="0.15" diaginertia="6.25e-05 6.25e-05 0.000125"/>
         <geom name="wheel_3_disc" class="/" type="cylinder" contype="0" conaffinity="0" size="0.055 0.0025" density="0" pos="0 0 0.0125" zaxis="0 0 1" rgba="0.2 0.65 0.3 1"/>
         <geom name="wheel_3_spoke" class="/" type="box" contype="0" conaffinity="0" size="0.0495 0.004 0.004" density="0" pos="0 0 0.0175" rgba="0.95 0.95 0.95 1"/>

@@ -47,8 +47,10 @@ def build_mjcf(params: Params, friction: bool | None = None, coulomb: bool = Tru
     """The Cubli as an ``mjcf.RootElement``.
 
     ``friction`` overrides ``[friction] enabled``; ``coulomb=False`` drops the Coulomb term (used for the
-    linearization, where sign(omega) has no derivative). The aerodynamic drag c_d omega|omega| of (4.123)
-    has no MJCF element: the simulation applies it (``cubli_mj.robots.cubli.robot``).
+    linearization, where sign(omega) has no derivative). The wheel friction (4.123) is the hinges': Coulomb
+    tau_c as ``frictionloss``, the viscous b_w and the aerodynamic drag c_d omega|omega| as the damping
+    polynomial ``damping="b_w c_d"`` (MuJoCo's linear and quadratic joint damping), evaluated inside every
+    dynamics evaluation, RK4 stage by stage.
     """
     plant = CubliPlant.from_params(params, friction=friction)
     sim, motor = params.simulation, params.motor
@@ -82,7 +84,7 @@ def build_mjcf(params: Params, friction: bool | None = None, coulomb: bool = Tru
         mass, pos, diag = props[name]
         axis = AXES[i]
         wheel = cubli.add("body", name=name, pos=pos)
-        joint = wheel.add("joint", name=name, type="hinge", axis=axis, damping=plant.b_w,
+        joint = wheel.add("joint", name=name, type="hinge", axis=axis, damping=[plant.b_w, plant.c_d],
                           frictionloss=plant.tau_c if coulomb else 0.0)
         wheel.add("inertial", pos=[0, 0, 0], mass=mass, diaginertia=diag)
         # Drawn a few millimetres inside the face so it stays within the cube; the mass stays at r_wi (4.75).

@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from cubli_mj import quaternion as quat
+from cubli_mj.elementwise import acos, clip
 
 #: the body diagonal, along which the centre of mass lies (4.95)
 DIAGONAL = np.ones(3) / math.sqrt(3.0)
@@ -42,11 +43,12 @@ def q_tilted(tilt_rad: float) -> np.ndarray:
 
 def tilt_of(q) -> float:
     """Angle [rad] between the body diagonal (pivot -> centre of mass) and the world vertical, for a
-    quaternion or a qpos (its first four entries); plain floats, as it runs at every recorded sample."""
+    quaternion or a qpos (its first four entries); plain floats, as it runs at every recorded sample, and
+    elementwise (``cubli_mj/elementwise.py``: a fleet's transposed qpos gives every run's tilt)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
     # (R(q) d)_z with d = (1, 1, 1)/sqrt(3): the third row of R summed, over sqrt(3)
     up_z = (2.0 * (x * z - w * y) + 2.0 * (y * z + w * x) + 1.0 - 2.0 * (x * x + y * y)) * _INV_SQRT3
-    return math.acos(max(-1.0, min(1.0, up_z)))
+    return acos(clip(up_z, -1.0, 1.0))
 
 
 def initial_state(tilt_deg: float = 0.0, omega=(0.0, 0.0, 0.0), wheel_rates=(0.0, 0.0, 0.0)):

@@ -19,31 +19,20 @@ from cubli_mj.robots.cubli import conventions
 from cubli_mj.robots.cubli.plant import CubliPlant
 
 
-class WheelDragAndPivotFriction:
-    """Forces (4.123)/(4.124) that MJCF cannot express, written to ``qfrc_applied`` at every evaluation.
-
-    The aerodynamic drag c_d w|w| acts between wheel and structure (a generalized force on the hinge is an
-    internal torque pair), as tau_f does in (4.124); the pivot's viscous friction b acts between structure
-    and ground about the vertical: -b (up . omega) up, up the vertical in the body frame.
-    """
+class PivotFriction:
+    """The pivot's viscous friction b of (4.124), which MJCF cannot express, written to ``qfrc_applied`` at every
+    evaluation: -b (up . omega) up between structure and ground about the vertical, up the vertical in the body
+    frame. (The wheels' friction (4.123) is in the model: ``builder.py``.) Elementwise: a fleet calls it with
+    transposed arrays."""
 
     def __init__(self, plant: CubliPlant):
-        self.c_d = plant.c_d
         self.b = plant.b
 
     def __call__(self, qpos, qvel, qfrc) -> None:
-        c = self.c_d
-        w = qvel[3]
-        qfrc[3] = -c * w * abs(w)
-        w = qvel[4]
-        qfrc[4] = -c * w * abs(w)
-        w = qvel[5]
-        qfrc[5] = -c * w * abs(w)
-        if self.b:
-            q0, q1, q2, q3 = qpos[0], qpos[1], qpos[2], qpos[3]
-            ux, uy, uz = 2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1), 1.0 - 2.0 * (q1 * q1 + q2 * q2)
-            bw = self.b * (ux * qvel[0] + uy * qvel[1] + uz * qvel[2])
-            qfrc[0], qfrc[1], qfrc[2] = -bw * ux, -bw * uy, -bw * uz
+        q0, q1, q2, q3 = qpos[0], qpos[1], qpos[2], qpos[3]
+        ux, uy, uz = 2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1), 1.0 - 2.0 * (q1 * q1 + q2 * q2)
+        bw = self.b * (ux * qvel[0] + uy * qvel[1] + uz * qvel[2])
+        qfrc[0], qfrc[1], qfrc[2] = -bw * ux, -bw * uy, -bw * uz
 
 
 class CubliSpec(RobotSpec):
@@ -67,7 +56,7 @@ class CubliSpec(RobotSpec):
 
     def passive_forces(self, params: Params):
         plant = CubliPlant.from_params(params)
-        return WheelDragAndPivotFriction(plant) if (plant.c_d or plant.b) else None
+        return PivotFriction(plant) if plant.b else None
 
     def sensor_specs(self, params: Params):
         return sensors.specs_from_params(params, self.main_body, ("wheel_1", "wheel_2", "wheel_3"))

@@ -19,8 +19,9 @@ What URDF cannot express:
 - The pivot. URDF has no spherical joint, so the root link is left free: another engine should join the world
   to ``cubli`` with a spherical (ball) joint at the link's origin, the vertex O, as the MJCF's ``pivot`` does.
   The file says so in a comment before ``<robot>``.
-- The aerodynamic drag c_d w|w| of (4.123) and the pivot's viscous friction b (4.124), which the simulation
-  applies (``robot.WheelDragAndPivotFriction``). The wheel joints do carry the viscous b_w and Coulomb tau_c
+- The aerodynamic drag c_d w|w| of (4.123) (URDF's damping is linear only) and the pivot's viscous friction b
+  (4.124), which the simulation applies (``robot.PivotFriction``). The wheel joints do carry the viscous b_w
+  and Coulomb tau_c
   of (4.123) as ``<dynamics damping friction>`` (zero when ``[friction] enabled`` is false, as in the MJCF)
   and the motor's torque limit and no-load speed as ``<limit effort velocity>``.
 

@@ -14,11 +14,10 @@ The body's attitude in the world is qk o qr. The ``rollers`` variant has its own
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from cubli_mj import quaternion as quat
+from cubli_mj.elementwise import acos, clip
 
 QPOS_LABELS = ("x", "y", "z", "qk_w", "qk_x", "qk_y", "qk_z", "qr_w", "qr_x", "qr_y", "qr_z")
 QVEL_LABELS = ("vx", "vy", "vz", "wk_x", "wk_y", "wk_z", "w_x", "w_y", "w_z")
@@ -34,9 +33,9 @@ def body_quaternion(qpos) -> tuple[float, float, float, float]:
 
 
 def body_tilt(qpos) -> float:
-    """Angle [rad] between the body's z axis and the world vertical."""
+    """Angle [rad] between the body's z axis and the world vertical; elementwise (``cubli_mj/elementwise.py``)."""
     _, x, y, _ = body_quaternion(qpos)
-    return math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y))))
+    return acos(clip(1.0 - 2.0 * (x * x + y * y), -1.0, 1.0))
 
 
 def thesis_state(qpos, qvel) -> np.ndarray:

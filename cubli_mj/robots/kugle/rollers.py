@@ -68,6 +68,7 @@ import math
 import numpy as np
 
 from cubli_mj import quaternion as quat
+from cubli_mj.elementwise import acos, clip
 from cubli_mj.mjcf_util import mjcf
 from cubli_mj.params import Params
 from cubli_mj.robots.kugle import builder
@@ -277,10 +278,10 @@ def body_quaternion(qpos) -> tuple[float, float, float, float]:
 
 
 def body_tilt(qpos) -> float:
-    """Angle [rad] between the body's z axis and the world vertical."""
+    """Angle [rad] between the body's z axis and the world vertical; elementwise (``cubli_mj/elementwise.py``)."""
     w, x, y, z = qpos[10], qpos[11], qpos[12], qpos[13]
     n2 = w * w + x * x + y * y + z * z
-    return math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y) / n2)))
+    return acos(clip(1.0 - 2.0 * (x * x + y * y) / n2, -1.0, 1.0))
 
 
 def thesis_state(qpos, qvel) -> np.ndarray:

@@ -28,6 +28,7 @@ import math
 import numpy as np
 
 from cubli_mj import quaternion as quat
+from cubli_mj.elementwise import acos, clip
 
 AXES = np.eye(3)
 
@@ -70,9 +71,10 @@ def paper_state(qpos, qvel) -> np.ndarray:
 
 
 def tilt_of(q) -> float:
-    """Angle [rad] between the rod (body z) and the world vertical, plain floats (runs at every sample)."""
+    """Angle [rad] between the rod (body z) and the world vertical, plain floats (runs at every sample);
+    elementwise (``cubli_mj/elementwise.py``)."""
     x, y = q[1], q[2]
-    return math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y))))
+    return acos(clip(1.0 - 2.0 * (x * x + y * y), -1.0, 1.0))
 
 
 def initial_state(angles_deg=(0.0, 0.0, 0.0), rates=(0.0, 0.0, 0.0), wheel_rates=(0.0, 0.0, 0.0)):

@@ -1,0 +1,115 @@
+"""The fleet engine (cubli_mj/fleet.py): batched laws equal their scalar form, and K runs stepped together on
+MuJoCo's threads equal the same K runs through the control-callback path (Sim.run), for every robot and shipped
+controller."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import cubli_mj
+from cubli_mj.fleet import Elementwise, Fleet, OnePerRun, limit_torques
+from cubli_mj.params import ParamError
+from cubli_mj.robots import ROBOTS, get_robot
+from cubli_mj.simulation import MotorLimits
+
+PAIRS = [(robot, controller) for robot in ROBOTS for controller in get_robot(robot).controllers]
+ELEMENTWISE = ("nonlinear", "nonlinear-angle", "nonlinear-attitude", "linear")
+
+
+def random_cubli_states(n: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    qpos = np.hstack([q, rng.uniform(-50.0, 50.0, (n, 3))])  # wheel angles [rad]
+    qvel = np.hstack([rng.normal(0.0, 3.0, (n, 3)), rng.uniform(-700.0, 700.0, (n, 3))])
+    qvel[:10, 3:] = 0.0  # wheels at rest: the friction compensation's sign(0)
+    return qpos, qvel
+
+
+@pytest.mark.parametrize("reference", ["q_u", "min_jerk_yaw"])
+@pytest.mark.parametrize("name", ELEMENTWISE)
+def test_elementwise_laws_equal_their_scalar_form(name, reference):
+    """At 1,000 random states and times the law on arrays equals the law on floats to 1e-12 (relative to the
+    torque's size): the same code, so only the few array functions of cubli_mj/elementwise.py could differ."""
+    params = cubli_mj.load_params("cubli", overrides=[f"controller.reference={reference}"])
+    law = get_robot("cubli").make_controller(name, params)
+    assert law.elementwise
+    qpos, qvel = random_cubli_states(1000)
+    batched = Elementwise(law)
+    for t in (0.0, 1.7, 3.2):
+        scalar = np.array([list(law(t, q.tolist(), v.tolist())) for q, v in zip(qpos, qvel)])
+        together = batched(t, qpos, qvel, np.arange(len(qpos)))
+        assert together.shape == (1000, 3)
+        assert np.abs(together - scalar).max() <= 1e-12 * max(1.0, np.abs(scalar).max())
+
+
+def test_batched_motor_limits_equal_the_scalar_ones():
+    limits = MotorLimits(0.5, 702.67)
+    rng = np.random.default_rng(1)
+    tau, speed = rng.uniform(-1.0, 1.0, (2000, 3)), rng.uniform(-900.0, 900.0, (2000, 3))
+    speed[:5] = 0.0
+    expected = np.empty_like(tau)
+    for k in range(len(tau)):
+        row = [0.0] * 3
+        limits.apply(tau[k].tolist(), speed[k].tolist(), row)
+        expected[k] = row
+    assert np.array_equal(limit_torques(limits, tau, speed), expected)
+
+
+@pytest.mark.parametrize("robot, controller", PAIRS)
+def test_a_fleet_equals_the_same_runs_one_by_one(robot, controller):
+    """Three starts (the controller's own, half of it, 1.3 times it) over 5 s: the fleet's qpos at every control
+    tick equals Sim.run's to 1e-9, and the same runs diverge (the open-loop ones, and any start too far)."""
+    fleet = Fleet(robot, 3, controller=controller, nthread=2)
+    start = fleet.robot.start_tilt_deg(controller)
+    tilts = [start, 0.5 * start, 1.3 * start]
+    result = fleet.run(5.0, tilt_deg=tilts, record=True)
+    assert isinstance(fleet.law, Elementwise if controller in ELEMENTWISE and robot == "cubli" else OnePerRun)
+    for k, tilt in enumerate(tilts):
+        single = cubli_mj.make(robot, controller=controller).run(5.0, tilt_deg=tilt)
+        assert bool(result.diverged[k]) == single.summary["diverged"]
+        at_ticks = single["qpos"][::fleet.steps_per_tick]
+        assert np.abs(result.trajectory_qpos[k, :len(at_ticks)] - at_ticks).max() < 1e-9
+
+
+def test_fleet_metrics_are_the_summaries():
+    """At the Cubli's 1 kHz the ticks are the single path's samples: the per-run metrics equal the summary's."""
+    tilts = [10.0, 4.0, 25.0]
+    result = Fleet("cubli", 3, nthread=2).run(5.0, tilt_deg=tilts)
+    for k, tilt in enumerate(tilts):
+        s = cubli_mj.make("cubli").run(5.0, tilt_deg=tilt).summary
+        assert result.initial_tilt_deg[k] == pytest.approx(s["initial_tilt_deg"], abs=1e-9)
+        assert result.final_tilt_deg[k] == pytest.approx(s["final_tilt_deg"], abs=1e-7)
+        assert result.max_tilt_deg[k] == pytest.approx(s["max_tilt_deg"], abs=1e-9)
+        assert result.settling_time_s[k] == pytest.approx(s["settling_time_s"], abs=1e-9)
+        assert result.max_abs_torque_Nm[k] == pytest.approx(s["max_abs_torque_Nm"], abs=1e-9)
+        assert result.max_abs_wheel_speed_rad_s[k] == pytest.approx(s["max_abs_wheel_speed_rad_s"], abs=1e-6)
+        assert np.allclose(result.final_wheel_speed_rad_s[k], s["final_wheel_speed_rad_s"], atol=1e-6)
+    assert result.recovered.tolist() == [True, True, True]
+
+
+def test_threads_do_not_change_the_numbers():
+    states = Fleet("pendulum6dof", 4, nthread=1).initial_states([5.0, 2.0, 8.0, 11.0])
+    one = Fleet("pendulum6dof", 4, nthread=1).run(2.0, states=states)
+    two = Fleet("pendulum6dof", 4, nthread=2).run(2.0, states=states)
+    assert np.array_equal(one.qpos, two.qpos) and np.array_equal(one.diverged, two.diverged)
+
+
+def test_a_users_controller_in_a_fleet():
+    """Any controller runs one instance per run (make_controller); an object alone is refused unless elementwise,
+    since a stateful law cannot be shared between runs."""
+    params = cubli_mj.load_params("cubli")
+    spec = get_robot("cubli")
+    made = []
+
+    def make_controller():
+        made.append(spec.make_controller("backstepping", params))
+        return made[-1]
+
+    result = Fleet("cubli", 2, make_controller=make_controller, params=params).run(1.0, tilt_deg=[10.0, 5.0])
+    assert len(made) == 3  # one to build the fleet, one per run
+    single = cubli_mj.make("cubli", controller="backstepping").run(1.0, tilt_deg=5.0)
+    assert np.abs(result.qpos[1] - single["qpos"][-1]).max() < 1e-9
+    with pytest.raises(ParamError, match="make_controller"):
+        Fleet("cubli", 2, controller=spec.make_controller("backstepping", params))
