@@ -9,13 +9,14 @@ import importlib.util
 from pathlib import Path
 from typing import Mapping
 
+from cubli_mj.fleet import Fleet
 from cubli_mj.params import ParamError, Params
 from cubli_mj.robots import ROBOTS, get_robot
 from cubli_mj.run import Run
 from cubli_mj.sim import Sim, make, resolve_params
 from cubli_mj.simulation import Controller
 
-__all__ = ["make", "Sim", "Run", "Controller", "list_robots", "list_controllers", "list_estimators",
+__all__ = ["make", "Sim", "Run", "Controller", "Fleet", "list_robots", "list_controllers", "list_estimators",
            "list_experiments", "run_experiment", "crosscheck", "linearize", "lqr_report", "load_params",
            "ParamError", "Params"]
 

@@ -15,6 +15,8 @@ import mujoco
 
 TARGET_OVERHEAD = 1.3
 TARGET_REALTIME = 150.0
+#: the fleet engine's budget: controlled cost per run-step against bare batched stepping (the project's performance budget)
+TARGET_FLEET_OVERHEAD = 1.15
 
 
 def run(robot: str, params, controller_name: str, duration: float, repeats: int) -> dict:
@@ -74,6 +76,61 @@ def format_report(r: dict) -> str:
         f"{'met' if t['overhead_met'] else 'NOT met'})",
         f"  realtime factor           {r['realtime_factor']:.0f}x  (target >= {t['realtime_factor_min']:g}: "
         f"{'met' if t['realtime_met'] else 'NOT met'})",
+        f"  machine                   {r['machine']['cores']} cores, {r['machine']['cpu']}, Python "
+        f"{r['machine']['python']}, MuJoCo {r['machine']['mujoco']}",
+    ])
+
+
+def fleet_run(robot: str, params, controller_name: str, n: int, duration: float, threads: int) -> dict:
+    """The fleet engine (:mod:`cubli_mj.fleet`) against bare batched stepping of the same model on the same
+    threads, in one process: ``n`` runs of ``duration`` s from the controller's start tilt spread over the
+    directions, controlled tick by tick, against one ``Batch.step`` of all the steps at once with zero torque;
+    and the same fleet on one thread, for the threads' speed-up."""
+    import mujoco.batch
+
+    from cubli_mj.fleet import Fleet
+
+    def timed(fleet):
+        result = fleet.run(duration, states=states)
+        return result.wall_time_s, result
+
+    fleet = Fleet(robot, n, controller=controller_name, params=params, nthread=threads)
+    states = fleet.initial_states()
+    steps = int(round(duration / fleet.model.opt.timestep))
+    controlled, result = timed(fleet)
+    bare_batch = mujoco.batch.Batch(fleet.model, n, threads, True)
+    bare_batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+    bare_batch.bind("qpos")[:], bare_batch.bind("qvel")[:] = states
+    t0 = time.perf_counter()
+    bare_batch.step(nstep=steps)
+    bare = time.perf_counter() - t0
+    one_thread, _ = timed(Fleet(robot, n, controller=controller_name, params=params, nthread=1)) if threads != 1 \
+        else (controlled, None)
+    run_steps = n * steps
+    return {
+        "robot": robot, "controller": controller_name, "law": type(fleet.law).__name__, "runs": n,
+        "duration_s": duration, "threads": threads, "timestep_s": fleet.model.opt.timestep,
+        "control_rate_hz": params.controller.rate_hz,
+        "controlled_s": controlled, "bare_batch_s": bare, "one_thread_s": one_thread,
+        "us_per_run_step": {"controlled": controlled / run_steps * 1e6, "bare": bare / run_steps * 1e6},
+        "overhead_ratio": controlled / bare, "thread_speedup": one_thread / controlled,
+        "recovered": int(result.recovered.sum()),
+        "machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
+                    "python": platform.python_version(), "mujoco": mujoco.__version__},
+    }
+
+
+def format_fleet_report(r: dict) -> str:
+    u = r["us_per_run_step"]
+    return "\n".join([
+        f"{r['robot']} / {r['controller']} fleet ({r['law']}): {r['runs']} runs x {r['duration_s']:g} s, dt "
+        f"{r['timestep_s'] * 1e3:g} ms, control {r['control_rate_hz']:g} Hz, {r['threads']} threads",
+        f"  controlled fleet          {r['controlled_s']:.2f} s  ({u['controlled']:.2f} us per run-step; "
+        f"{r['recovered']} of {r['runs']} recovered)",
+        f"  bare batched mj_step      {r['bare_batch_s']:.2f} s  ({u['bare']:.2f} us per run-step)",
+        f"  overhead ratio            {r['overhead_ratio']:.3f}x  (target <= {TARGET_FLEET_OVERHEAD})",
+        f"  on one thread             {r['one_thread_s']:.2f} s  ({r['thread_speedup']:.2f}x speed-up with "
+        f"{r['threads']} threads)",
         f"  machine                   {r['machine']['cores']} cores, {r['machine']['cpu']}, Python "
         f"{r['machine']['python']}, MuJoCo {r['machine']['mujoco']}",
     ])

@@ -144,6 +144,11 @@ def _build_parser() -> argparse.ArgumentParser:
     k.add_argument("--controller", help="control law (default: the robot's first)")
     k.add_argument("--duration", type=float, default=10.0, metavar="S", help="simulated time per repeat [s]")
     k.add_argument("--repeats", type=int, default=3, metavar="N", help="repeats; the best is reported (default 3)")
+    k.add_argument("--fleet", type=int, metavar="N",
+                   help="time the fleet engine instead: N runs stepped together on MuJoCo's threads against bare "
+                        "batched stepping of the same model, and against one thread")
+    k.add_argument("--threads", type=int, default=0, metavar="T", help="with --fleet: MuJoCo's threads "
+                                                                       "(default 0: one per CPU)")
     k.add_argument("--json", action="store_true", help="print JSON")
     k.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
     k.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
@@ -302,6 +307,13 @@ def cmd_bench(args) -> int:
         raise ParamError("bench: --duration must be > 0 s and --repeats >= 1")
     controller = args.controller or robot.controllers[0]
     robot.check_controller(controller)
+    if args.fleet is not None:
+        if args.fleet < 1 or args.threads < 0:
+            raise ParamError("bench --fleet N needs N >= 1 runs and --threads T >= 0")
+        report = bench.fleet_run(robot.name, params, controller, args.fleet, args.duration,
+                                 args.threads or (os.cpu_count() or 1))
+        print(json.dumps(report, indent=2) if args.json else bench.format_fleet_report(report))
+        return EXIT_OK
     report = bench.run(robot.name, params, controller, args.duration, args.repeats)
     if report["diverged"]:
         sys.stderr.write(f"cubli-mj: bench run diverged ({report['divergence_reason']}): the timing would not be "

@@ -112,6 +112,19 @@ class FleetResult:
         return ~self.diverged & (self.final_tilt_deg <= self.settling_band_deg)
 
 
+def _wheel_speed_of(model) -> Callable | None:
+    """``qvel (N, nv) -> (N, nu)`` MuJoCo's actuator_velocity (gear x joint rate) when every actuator drives a
+    hinge or a slide directly, so the fleet need not have MuJoCo compute the velocity stage after each step;
+    None otherwise (then MuJoCo's own is read)."""
+    joint, one_dof = mujoco.mjtTrn.mjTRN_JOINT, (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
+    if not all(model.actuator_trntype[a] == joint and model.jnt_type[model.actuator_trnid[a, 0]] in one_dof
+               for a in range(model.nu)):
+        return None
+    dofs = np.array([model.jnt_dofadr[model.actuator_trnid[a, 0]] for a in range(model.nu)])
+    gear = model.actuator_gear[:, 0].copy()
+    return lambda qvel: gear * qvel[:, dofs]
+
+
 class Fleet:
     """``n`` runs of a robot under one controller, stepped together (see the module docstring).
 
@@ -146,7 +159,16 @@ class Fleet:
         self.passive = self.robot.passive_forces(self.params)
         self.tilt_rad = self.robot.tilt_function(self.params)
         self.batch = mujoco.batch.Batch(self.model, n, nthread, True)
+        self._varied = False
         self.steps_per_tick = round(1.0 / (self.params.controller.rate_hz * self.model.opt.timestep))
+
+    def per_run(self, field: str) -> np.ndarray:
+        """The live (n, ...) per-run values of the MuJoCo model field ``field`` (e.g. ``"body_mass"``,
+        ``"body_inertia"``, ``"body_ipos"``, ``"dof_frictionloss"``, ``"actuator_ctrlrange"``), to perturb the
+        plant run by run; the controllers keep the nominal model of ``params`` (a plant-model mismatch). Fields
+        that MuJoCo derives constants from are followed by ``mj_setConst`` at the next :meth:`run`."""
+        self._varied = True
+        return self.batch.expand(field)
 
     def initial_states(self, tilt_deg=None, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """(qpos (n, nq), qvel (n, nv)) at rest tilted by ``tilt_deg`` (one angle for all, or one per run) as the
@@ -174,28 +196,36 @@ class Fleet:
         m, n, b = self.model, self.n, self.batch
         ticks = int(round(duration / m.opt.timestep)) // self.steps_per_tick
         period = self.steps_per_tick * m.opt.timestep
+        if self._varied:
+            b.set_const()
         b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
         qpos, qvel, ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
         qpos[:], qvel[:] = qpos0, qvel0
         ctrl[:] = 0.0
+        wheel_speed = _wheel_speed_of(m)
+        stage = mujoco.mjtStage.mjSTAGE_NONE if wheel_speed is not None else mujoco.mjtStage.mjSTAGE_VEL
         b.forward(stage=mujoco.mjtStage.mjSTAGE_VEL)
-        speed = b.bind("actuator_velocity")
+        speeds = b.bind("actuator_velocity")  # with stage VEL, current after every step
+
+        def speed_of(runs, v):
+            return wheel_speed(v) if wheel_speed is not None else speeds[runs]
         qfrc = b.bind("qfrc_applied") if self.passive is not None else None
         self.law.reset(n)
 
         tilt0 = self._tilts_deg(qpos)
         band = np.maximum(0.02 * np.abs(tilt0), 0.1)
         max_tilt, last_outside = tilt0.copy(), np.where(tilt0 > band, 0, -1)
-        max_tau, max_speed = np.zeros(n), np.abs(speed).max(axis=1)
+        max_tau, max_speed = np.zeros(n), np.abs(speed_of(np.arange(n), qvel)).max(axis=1)
         diverged, t_div = np.zeros(n, bool), np.full(n, np.nan)
         limit = self.params.simulation.divergence_tilt_deg
         final_tilt = tilt0.copy()
         traj_q = np.empty((n, ticks + 1, m.nq)) if record else None
         traj_v = np.empty((n, ticks + 1, m.nv)) if record else None
-        active = np.arange(n)
+        active = everyone = np.arange(n)
         wall0 = time.perf_counter()
         for k in range(ticks + 1):
-            q, v = qpos[active], qvel[active]
+            rows = slice(None) if len(active) == n else active  # a view, not a copy, while all run
+            q, v = qpos[rows], qvel[rows]
             if record:
                 traj_q[active, k], traj_v[active, k] = q, v
             tilt = self._tilts_deg(q)
@@ -209,23 +239,25 @@ class Fleet:
                 if record:  # a stopped run's rows repeat where it stopped
                     for r in np.nonzero(diverged)[0]:
                         traj_q[r, k:], traj_v[r, k:] = qpos[r], qvel[r]
-                q, v = qpos[active], qvel[active]
+                rows = active
+                q, v = qpos[rows], qvel[rows]
             if k == ticks or len(active) == 0:
                 break
-            tau = limit_torques(self.limits, self.law(k * period, q, v, active), speed[active])
-            ctrl[active] = tau
-            max_tau[active] = np.maximum(max_tau[active], np.abs(tau).max(axis=1))
+            tau = limit_torques(self.limits, self.law(k * period, q, v, active), speed_of(rows, v))
+            ctrl[rows] = tau
+            max_tau[rows] = np.maximum(max_tau[rows], np.abs(tau).max(axis=1))
             if qfrc is not None:  # held over the tick (the single path evaluates them at every RK4 stage)
                 f = np.zeros((len(active), m.nv))
                 self.passive(q.T, v.T, f.T)
-                qfrc[active] = f
-            b.step(active, nstep=self.steps_per_tick, stage=mujoco.mjtStage.mjSTAGE_VEL)
-            max_speed[active] = np.maximum(max_speed[active], np.abs(speed[active]).max(axis=1))
+                qfrc[rows] = f
+            b.step(None if len(active) == n else active, nstep=self.steps_per_tick, stage=stage)
+            max_speed[rows] = np.maximum(max_speed[rows], np.abs(speed_of(rows, qvel[rows])).max(axis=1))
         wall = time.perf_counter() - wall0
         settle = np.where(last_outside < 0, 0.0, (last_outside + 1) * period)
         settle = np.where(diverged | (last_outside == ticks), np.nan, settle)
         return FleetResult(
             t_end=ticks * period, initial_tilt_deg=tilt0, final_tilt_deg=final_tilt, max_tilt_deg=max_tilt,
             settling_band_deg=band, settling_time_s=settle, diverged=diverged, divergence_time_s=t_div,
-            max_abs_torque_Nm=max_tau, max_abs_wheel_speed_rad_s=max_speed, final_wheel_speed_rad_s=speed.copy(),
+            max_abs_torque_Nm=max_tau, max_abs_wheel_speed_rad_s=max_speed,
+            final_wheel_speed_rad_s=np.array(speed_of(everyone, qvel)),
             qpos=qpos.copy(), qvel=qvel.copy(), wall_time_s=wall, trajectory_qpos=traj_q, trajectory_qvel=traj_v)

@@ -19,9 +19,9 @@ from cubli_mj.robots.cubli.plant import CubliPlant
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
-def readme_python_blocks() -> list[str]:
+def readme_python_blocks(heading: str = "## Python API") -> list[str]:
     text = README.read_text()
-    section = text[text.index("## Python API"):text.index("\n## ", text.index("## Python API") + 1)]
+    section = text[text.index(heading):text.index("\n## ", text.index(heading) + 1)]
     return re.findall(r"```python\n(.*?)```", section, re.S)
 
 
@@ -39,6 +39,14 @@ def test_readme_python_examples_run(tmp_path, monkeypatch):
         "plots.png", "run.rrd", "summary.json", "trajectory.npz"]
     assert namespace["summary"]["substituted"]["controller"] == "tilt-pd"
     assert abs(namespace["sim"].time - 1.0) < 1e-9
+
+
+def test_readme_fleet_example_runs():
+    (block,) = readme_python_blocks("## Fleets")
+    namespace: dict = {}
+    exec(compile(block, str(README), "exec"), namespace)
+    recovered = namespace["result"].recovered
+    assert recovered[:5].all() and not recovered[-1]  # small tilts recover, 40 deg is beyond the motors
 
 
 class CountingController:

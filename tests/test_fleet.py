@@ -113,3 +113,22 @@ def test_a_users_controller_in_a_fleet():
     assert np.abs(result.qpos[1] - single["qpos"][-1]).max() < 1e-9
     with pytest.raises(ParamError, match="make_controller"):
         Fleet("cubli", 2, controller=spec.make_controller("backstepping", params))
+
+
+def test_per_run_model_values_against_the_nominal_controller():
+    """Run i's structure is 10 % heavier or lighter than the controller's model: each run equals a single run of
+    that perturbed MuJoCo model under the nominal controller (mj_setConst applied alike)."""
+    import mujoco
+
+    fleet = Fleet("cubli", 3, nthread=2)
+    body = fleet.model.body("cubli").id
+    scale = np.array([0.9, 1.0, 1.1])
+    fleet.per_run("body_mass")[:, body] *= scale
+    result = fleet.run(2.0, tilt_deg=10.0)
+    assert len({round(float(x), 12) for x in result.qpos[:, 4]}) == 3  # the plants differ
+    for k in range(3):
+        sim = cubli_mj.make("cubli")
+        sim.model.body_mass[body] *= scale[k]
+        mujoco.mj_setConst(sim.model, sim.data)
+        single = sim.run(2.0, tilt_deg=10.0)
+        assert np.abs(result.qpos[k] - single["qpos"][-1]).max() < 1e-9
