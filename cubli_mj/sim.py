@@ -17,22 +17,20 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from cubli_mj.params import ParamError, Params
+from cubli_mj.params import ParamError, Params, parse_override
 from cubli_mj.robots import get_robot
 from cubli_mj.run import Run, add_run_details, controller_name, summarize
 
 
 def resolve_params(robot, params: Params | str | Path | Mapping | None, overrides: Sequence[str] = ()) -> Params:
     """``params`` as a validated parameter set of ``robot``: None (the shipped ``models/<robot>.toml``), a path
-    to a TOML file, a ``{section: {key: value}}`` mapping (both: optional keys default to the shipped file's) or a
-    :class:`Params`; then the ``--set`` style ``overrides``."""
+    to a TOML file (its optional keys default to the shipped file's), a ``{section: {key: value}}`` mapping
+    (changes to the shipped values) or a :class:`Params`; then the ``--set`` style ``overrides``."""
     if isinstance(params, Params):
         if params.robot != robot.name:
             raise ParamError(f"params are the {params.robot}'s, not the {robot.name}'s")
         if not overrides:
             return params
-        from cubli_mj.params import parse_override
-
         return params.with_overrides(dict(parse_override(o) for o in overrides), overrides)
     return robot.load_params(params, overrides)
 
@@ -136,14 +134,19 @@ class Sim:
                              f"simulation.divergence_tilt_deg = {limit:g}")
         return qpos, qvel
 
-    def reset(self, tilt_deg: float | None = None, *, state=None, seed: int = 0, disturbances=None):
-        """Put the robot at its start (as :meth:`run` does) and reset the controller, sensors and estimator, for
-        :meth:`step`; returns the state (qpos, qvel)."""
+    def _start(self, tilt_deg, state, seed: int, disturbances):
+        """Put the robot at the start of a run, with the run's disturbances and sensor-noise seed."""
         qpos, qvel = self.initial_state(tilt_deg, state, seed)
         self.robot.apply_disturbances(self.simulation, disturbances)
         if self.simulation.sensors is not None:
             self.simulation.sensors.seed = seed
         self.simulation.set_state(qpos, qvel)
+        return qpos, qvel
+
+    def reset(self, tilt_deg: float | None = None, *, state=None, seed: int = 0, disturbances=None):
+        """Put the robot at its start (as :meth:`run` does) and reset the controller, sensors and estimator, for
+        :meth:`step`; returns the state (qpos, qvel)."""
+        self._start(tilt_deg, state, seed, disturbances)
         self.simulation.start()
         return self.state
 
@@ -173,14 +176,12 @@ class Sim:
         duration = self.robot.default_duration_s if duration is None else duration
         if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
             raise ParamError(f"--duration {duration}: must be a finite number of seconds > 0")
-        qpos, qvel = self.initial_state(tilt_deg, state, seed)
-        self.robot.apply_disturbances(self.simulation, disturbances)
-        if self.simulation.sensors is not None:
-            self.simulation.sensors.seed = seed
-        self.simulation.set_state(qpos, qvel)
+        qpos, _ = self._start(tilt_deg, state, seed, disturbances)
         traj = self.simulation.run(duration, progress=progress)
-        requested_tilt = math.degrees(self.tilt_rad(qpos)) if tilt_deg is None and state is not None else (
-            self.robot.start_tilt_deg(self.controller_name) if tilt_deg is None else tilt_deg)
+        if state is not None:  # the summary's requested tilt: the start's, when a state was given
+            requested_tilt = math.degrees(self.tilt_rad(qpos))
+        else:
+            requested_tilt = self.robot.start_tilt_deg(self.controller_name) if tilt_deg is None else tilt_deg
         summary = summarize(self.robot, self.params, self.model, self.controller, traj, duration, requested_tilt,
                             seed, self.tilt_rad)
         add_run_details(self.robot, summary, traj, self.estimator, disturbances)
