@@ -41,6 +41,21 @@ def asin(x):
     return math.asin(x) if _is_float(x) else _each(math.asin, x)
 
 
+def sin(x):
+    return math.sin(x) if _is_float(x) else _each(math.sin, x)
+
+
+def cos(x):
+    return math.cos(x) if _is_float(x) else _each(math.cos, x)
+
+
+def atan2(y, x):
+    if _is_float(y) and _is_float(x):
+        return math.atan2(y, x)
+    y, x = np.broadcast_arrays(y, x)
+    return np.fromiter(map(math.atan2, y.ravel().tolist(), x.ravel().tolist()), float, y.size).reshape(y.shape)
+
+
 def acos(x):
     return math.acos(x) if _is_float(x) else _each(math.acos, x)
 

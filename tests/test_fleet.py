@@ -14,10 +14,13 @@ from cubli_mj.robots import ROBOTS, get_robot
 from cubli_mj.simulation import MotorLimits
 
 PAIRS = [(robot, controller) for robot in ROBOTS for controller in get_robot(robot).controllers]
-ELEMENTWISE = ("nonlinear", "nonlinear-angle", "nonlinear-attitude", "linear")
+#: the shipped laws written elementwise (run by the fleet as they are); the others run one instance per run
+ELEMENTWISE = {("cubli", c) for c in ("nonlinear", "nonlinear-angle", "nonlinear-attitude", "linear")} | {
+    ("pendulum6dof", c) for c in ("lqr", "lqr-exact", "lqr-exact-wheels")}
 
 
-def random_cubli_states(n: int, seed: int = 0):
+def random_states(n: int, seed: int = 0):
+    """Random states of a body on a ball joint with three wheels (the Cubli's and the pendulum's layout)."""
     rng = np.random.default_rng(seed)
     q = rng.normal(size=(n, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
@@ -27,15 +30,16 @@ def random_cubli_states(n: int, seed: int = 0):
     return qpos, qvel
 
 
-@pytest.mark.parametrize("reference", ["q_u", "min_jerk_yaw"])
-@pytest.mark.parametrize("name", ELEMENTWISE)
-def test_elementwise_laws_equal_their_scalar_form(name, reference):
+@pytest.mark.parametrize("robot, name, overrides", sorted(
+    [(r, c, ()) for r, c in ELEMENTWISE] + [("cubli", c, ("controller.reference=min_jerk_yaw",))
+                                            for r, c in ELEMENTWISE if r == "cubli"]))
+def test_elementwise_laws_equal_their_scalar_form(robot, name, overrides):
     """At 1,000 random states and times the law on arrays equals the law on floats to 1e-12 (relative to the
     torque's size): the same code, so only the few array functions of cubli_mj/elementwise.py could differ."""
-    params = cubli_mj.load_params("cubli", overrides=[f"controller.reference={reference}"])
-    law = get_robot("cubli").make_controller(name, params)
+    params = cubli_mj.load_params(robot, overrides=overrides)
+    law = get_robot(robot).make_controller(name, params)
     assert law.elementwise
-    qpos, qvel = random_cubli_states(1000)
+    qpos, qvel = random_states(1000)
     batched = Elementwise(law)
     for t in (0.0, 1.7, 3.2):
         scalar = np.array([list(law(t, q.tolist(), v.tolist())) for q, v in zip(qpos, qvel)])
@@ -65,7 +69,7 @@ def test_a_fleet_equals_the_same_runs_one_by_one(robot, controller):
     start = fleet.robot.start_tilt_deg(controller)
     tilts = [start, 0.5 * start, 1.3 * start]
     result = fleet.run(5.0, tilt_deg=tilts, record=True)
-    assert isinstance(fleet.law, Elementwise if controller in ELEMENTWISE and robot == "cubli" else OnePerRun)
+    assert isinstance(fleet.law, Elementwise if (robot, controller) in ELEMENTWISE else OnePerRun)
     for k, tilt in enumerate(tilts):
         single = cubli_mj.make(robot, controller=controller).run(5.0, tilt_deg=tilt)
         assert bool(result.diverged[k]) == single.summary["diverged"]

@@ -64,6 +64,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cubli_mj.controllers.linear_quadratic import lqr_gain
+from cubli_mj.elementwise import asin, atan2, clip, cos, sin
 from cubli_mj.params import ParamError
 from cubli_mj.robots.pendulum6dof.analytic import EulerModel
 from cubli_mj.robots.pendulum6dof.plant import PendulumPlant
@@ -227,7 +228,10 @@ def design(params, model=None) -> LqrGains:
 class PendulumLQR:
     """``lqr``, ``lqr-exact`` and ``lqr-exact-wheels`` (module docstring), plain floats in the hot path; the
     exact linearization (12)-(13) is the EulerModel's own ``exact_linearization`` (paper's convention), its
-    A_hat, B_hat the lower rows of the same (9) the gains are designed from."""
+    A_hat, B_hat the lower rows of the same (9) the gains are designed from. Elementwise
+    (``cubli_mj/elementwise.py``): a fleet runs it on arrays of states."""
+
+    elementwise = True
 
     def __init__(self, name: str, gains: LqrGains, model):
         if name not in CONTROLLERS:
@@ -252,14 +256,12 @@ class PendulumLQR:
         ``conventions.paper_state`` plus the offset."""
         w, qx, qy, qz = qpos[0], qpos[1], qpos[2], qpos[3]
         # R = Rx(-phi) Ry(-theta) Rz(-psi) (conventions.euler_from_quaternion)
-        s = 2.0 * (qx * qz + w * qy)
-        s = 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
-        theta = -math.asin(s)
-        phi = math.atan2(2.0 * (qy * qz - w * qx), 1.0 - 2.0 * (qx * qx + qy * qy))
-        psi = math.atan2(2.0 * (qx * qy - w * qz), 1.0 - 2.0 * (qy * qy + qz * qz))
+        theta = -asin(clip(2.0 * (qx * qz + w * qy), -1.0, 1.0))
+        phi = atan2(2.0 * (qy * qz - w * qx), 1.0 - 2.0 * (qx * qx + qy * qy))
+        psi = atan2(2.0 * (qx * qy - w * qz), 1.0 - 2.0 * (qy * qy + qz * qz))
         # the paper's body rates E q' = -omega (conventions.euler_rates_from_omega)
         p1, p2, p3 = -qvel[0], -qvel[1], -qvel[2]
-        ct, st, cp, sp = math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
+        ct, st, cp, sp = cos(theta), sin(theta), cos(psi), sin(psi)
         phid = (cp * p1 + sp * p2) / ct
         x = self._x
         x[0] = phi + self._offset
@@ -281,7 +283,7 @@ class PendulumLQR:
             v1 -= kw[1] * (qvel[1] + qvel[4])
             v2 -= kw[2] * (qvel[2] + qvel[5])
         if self.exact:  # (12)-(13), the model's inverse dynamics (plain floats inside)
-            u0, u1, u2 = self._exact_linearization(x, (v0, v1, v2)).tolist()
+            u0, u1, u2 = self._exact_linearization(x, (v0, v1, v2))
         else:
             u0, u1, u2 = v0, v1, v2
         tau = self._tau

@@ -57,6 +57,7 @@ import math
 
 import numpy as np
 
+from cubli_mj.elementwise import cos, sin
 from cubli_mj.gyrostat import Gyrostat
 from cubli_mj.robots.pendulum6dof.conventions import euler_rate_matrix
 from cubli_mj.robots.pendulum6dof.plant import PendulumPlant
@@ -208,14 +209,15 @@ class EulerModel:
         q'' = A_hat x + B_hat v exactly. Paper's convention (x = [q, q'], u = tau_paper). It is inverse dynamics
         with the desired q'' = y = A_hat x + B_hat v; written with plain floats (it runs in the control loop):
         A_hat x = (a phi, a theta, 0), B_hat v = -(v_x / J_x, v_y / J_x, v_z / J_z), a = m g z_G / J_x, and
-        J^-1 = -E^-T. Singular at theta = +-90 deg (cos theta = 0), like (1)."""
-        ph, th, ps, phd, thd, psd = (float(s) for s in x)
-        vx, vy, vz = (float(s) for s in v)
+        J^-1 = -E^-T. Singular at theta = +-90 deg (cos theta = 0), like (1). Elementwise
+        (``cubli_mj/elementwise.py``): each entry of ``x`` and ``v`` may be an array of states."""
+        ph, th, ps, phd, thd, psd = x
+        vx, vy, vz = v
         Jx, Jz = self.J_x, self.J_z
         a = self.mgz / Jx
         y0, y1, y2 = a * ph - vx / Jx, a * th - vy / Jx, -vz / Jz
-        ct, st, cp, sp = math.cos(th), math.sin(th), math.cos(ps), math.sin(ps)
-        sph, cph = math.sin(ph), math.cos(ph)
+        ct, st, cp, sp = cos(th), sin(th), cos(ps), sin(ps)
+        sph, cph = sin(ph), cos(ph)
         spin = psd - phd * st
         # h = M y + L + K
         h0 = ((Jx * ct * ct + Jz * st * st) * y0 - Jz * st * y2 + (Jz - Jx) * phd * thd * 2.0 * st * ct
