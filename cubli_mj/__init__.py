@@ -12,7 +12,7 @@ names are loaded on first use.
 __version__ = "0.1.0"
 
 __all__ = ["make", "Sim", "Run", "Controller", "Fleet", "list_robots", "list_controllers", "list_estimators",
-           "list_experiments", "run_experiment", "crosscheck", "linearize", "lqr_report", "load_params",
+           "list_experiments", "run_experiment", "sweep", "crosscheck", "linearize", "lqr_report", "load_params",
            "ParamError", "Params"]
 
 

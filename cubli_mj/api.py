@@ -15,9 +15,10 @@ from cubli_mj.robots import ROBOTS, get_robot
 from cubli_mj.run import Run
 from cubli_mj.sim import Sim, make, resolve_params
 from cubli_mj.simulation import Controller
+from cubli_mj.sweeps import sweep
 
 __all__ = ["make", "Sim", "Run", "Controller", "Fleet", "list_robots", "list_controllers", "list_estimators",
-           "list_experiments", "run_experiment", "crosscheck", "linearize", "lqr_report", "load_params",
+           "list_experiments", "run_experiment", "sweep", "crosscheck", "linearize", "lqr_report", "load_params",
            "ParamError", "Params"]
 
 

@@ -163,6 +163,18 @@ def _build_parser() -> argparse.ArgumentParser:
     e.add_argument("--json", action="store_true", help="with --list: print JSON")
     e.add_argument("--out", type=Path, metavar="DIR", help="output directory (default runs/experiments/NAME)")
 
+    w = sub.add_parser("sweep", help="many runs from a sweep file on the fleet engine: a per-run table, the region "
+                                     "of attraction", description="Run every start a sweep file declares (a grid "
+                       "and random draws of the initial tilt, its direction and the wheel speeds; see "
+                       "models/sweeps/) on MuJoCo's threads. Writes DIR/results.parquet (every input and metric, "
+                       "with the sweep file and versions in its metadata), DIR/results.csv, the figures "
+                       "(region_of_attraction.png, settling_times.png) and, last, DIR/summary.json.")
+    w.add_argument("robot", help=f"robot name ({robots})")
+    w.add_argument("spec", type=Path, metavar="SPEC.toml", help="the sweep file")
+    w.add_argument("--out", type=Path, metavar="DIR", help="output directory (default runs/sweeps/<file stem>)")
+    w.add_argument("--threads", type=int, default=0, metavar="N", help="MuJoCo's threads (default 0: one per CPU)")
+    w.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
+
     v = sub.add_parser("view", help="open a saved run's run.rrd in the rerun viewer (or say how)",
                        description="Open DIR/run.rrd (a simulate or experiment output directory, or an .rrd file) "
                                    "in the rerun viewer; on a machine without a display, print how to open it.")
@@ -350,6 +362,26 @@ def cmd_experiment(args) -> int:
     return EXIT_OK
 
 
+def cmd_sweep(args) -> int:
+    from cubli_mj.robots import get_robot
+    from cubli_mj.sweeps import load_spec, sweep
+
+    get_robot(args.robot)
+    spec = load_spec(args.spec)  # a bad file fails before anything runs or any directory is made
+    if args.threads < 0:
+        raise ParamError(f"--threads {args.threads}: must be >= 0")
+    out = args.out if args.out is not None else Path("runs") / "sweeps" / args.spec.stem
+    if out.exists() and not out.is_dir():
+        raise ParamError(f"--out {out}: exists and is not a directory")
+    result = sweep(args.robot, spec, params=args.params, threads=args.threads, progress=True)
+    written = result.save(out)
+    c = result.columns
+    print(f"{result.robot} / {result.controller}: {result.runs} runs from {args.spec}, "
+          f"{int(c['recovered'].sum())} recovered, {int(c['diverged'].sum())} diverged")
+    print(f"  written  {out}/: {', '.join(written)}")
+    return EXIT_OK
+
+
 def cmd_view(args) -> int:
     from cubli_mj.view import view
 
@@ -361,7 +393,7 @@ def cmd_view(args) -> int:
 
 COMMANDS = {"simulate": cmd_simulate, "build": cmd_build, "linearize": cmd_linearize,
             "crosscheck": cmd_crosscheck, "lqr": cmd_lqr, "bench": cmd_bench, "experiment": cmd_experiment,
-            "view": cmd_view}
+            "sweep": cmd_sweep, "view": cmd_view}
 
 
 def main(argv=None) -> int:

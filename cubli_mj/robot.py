@@ -205,6 +205,24 @@ class RobotSpec(abc.ABC):
                                  "sensors.accel_misalignment_deg)")
         sim.set_disturbances(disturbances, self.main_body)
 
+    def turn_about_vertical(self, qpos, turn) -> np.ndarray:
+        """``qpos`` with the robot turned about the world vertical by the unit quaternion ``turn`` (a start's
+        tilt pointed another way; the sweeps' ``direction_deg``): its ball joint's attitude at qpos[0:4]."""
+        from cubli_mj import quaternion as quat
+
+        if not self.attitude_is_pivot_ball:
+            raise ParamError(f"the {self.name} does not say how to turn it about the vertical")
+        out = np.array(qpos, dtype=float)
+        out[:4] = quat.multiply(turn, out[:4])
+        return out
+
+    def wheel_rates(self, params: Params):
+        """The qvel indices of the wheels' rates relative to the body, or None when they are not states."""
+        labels = ("omega_1", "omega_2", "omega_3")
+        if not (self.labels_fit(params) and set(labels) <= set(self.qvel_labels)):
+            return None
+        return [self.qvel_labels.index(label) for label in labels]
+
     def body_quaternion(self, qpos) -> np.ndarray:
         """The balancing body's attitude (body -> world, [w, x, y, z]) in a qpos of this robot."""
         return np.asarray(qpos[:4], dtype=float)

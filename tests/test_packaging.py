@@ -25,4 +25,5 @@ def test_every_package_is_in_the_distribution():
             expected.add(".".join((package, *parts)))
     assert set(setuptools["packages"]) == expected
     assert all(p == "cubli_mj" or p.startswith("cubli_mj.") for p in setuptools["packages"])
-    assert setuptools["package-data"]["cubli_mj.models"] == ["*.toml", "generated/*.xml", "generated/*.urdf"]
+    assert setuptools["package-data"]["cubli_mj.models"] == ["*.toml", "generated/*.xml", "generated/*.urdf",
+                                                                 "sweeps/*.toml"]

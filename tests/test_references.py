@@ -29,6 +29,8 @@ def test_every_cited_file_exists():
             continue
         for number, line in enumerate((ROOT / f).read_text(encoding="utf-8").splitlines(), 1):
             for ref in REFERENCE.findall(line):
+                if Path(ref).stem.isupper():  # a placeholder of the CLI's usage (SPEC.toml), not a file
+                    continue
                 found = any(g == ref or g.endswith("/" + ref) for g in files) if "/" in ref else ref in names
                 if not found:
                     missing.append(f"{f}:{number}: {ref}")

@@ -131,6 +131,17 @@ class KugleSpec(RobotSpec):
     def body_quaternion(self, qpos) -> np.ndarray:
         return np.array(conventions.body_quaternion(qpos))
 
+    def turn_about_vertical(self, qpos, turn) -> np.ndarray:
+        """The ideal variant turned about the vertical: the ball's orientation qk (qpos[3:7]) turns, and with it
+        the body's attitude qk o qr (the ball's centre stays where it is)."""
+        from cubli_mj import quaternion as quat
+
+        if len(qpos) != len(self.qpos_labels):
+            raise ParamError("model.variant = 'rollers': a start turned about the vertical is given for 'ideal' only")
+        out = np.array(qpos, dtype=float)
+        out[3:7] = quat.multiply(turn, out[3:7])
+        return out
+
     def sensor_specs(self, params: Params):
         from cubli_mj import sensors
 
