@@ -168,11 +168,14 @@ def _build_parser() -> argparse.ArgumentParser:
                        "and random draws of the initial tilt, its direction and the wheel speeds; see "
                        "models/sweeps/) on MuJoCo's threads. Writes DIR/results.parquet (every input and metric, "
                        "with the sweep file and versions in its metadata), DIR/results.csv, the figures "
-                       "(region_of_attraction.png, settling_times.png) and, last, DIR/summary.json.")
+                       "(region_of_attraction.png, settling_times.png), the worst runs re-simulated one by one "
+                       "(DIR/worst_runs.rrd) and, last, DIR/summary.json.")
     w.add_argument("robot", help=f"robot name ({robots})")
     w.add_argument("spec", type=Path, metavar="SPEC.toml", help="the sweep file")
     w.add_argument("--out", type=Path, metavar="DIR", help="output directory (default runs/sweeps/<file stem>)")
     w.add_argument("--threads", type=int, default=0, metavar="N", help="MuJoCo's threads (default 0: one per CPU)")
+    w.add_argument("--worst", type=int, default=5, metavar="K", help="re-simulate the K worst runs on the single "
+                                                                     "path into DIR/worst_runs.rrd (default 5; 0: none)")
     w.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
 
     v = sub.add_parser("view", help="open a saved run's run.rrd in the rerun viewer (or say how)",
@@ -368,13 +371,14 @@ def cmd_sweep(args) -> int:
 
     get_robot(args.robot)
     spec = load_spec(args.spec)  # a bad file fails before anything runs or any directory is made
-    if args.threads < 0:
-        raise ParamError(f"--threads {args.threads}: must be >= 0")
+    if args.threads < 0 or args.worst < 0:
+        raise ParamError(f"--threads {args.threads} --worst {args.worst}: both must be >= 0")
     out = args.out if args.out is not None else Path("runs") / "sweeps" / args.spec.stem
     if out.exists() and not out.is_dir():
         raise ParamError(f"--out {out}: exists and is not a directory")
-    result = sweep(args.robot, spec, params=args.params, threads=args.threads, progress=True)
-    written = result.save(out)
+    result = sweep(args.robot, spec, params=args.params, threads=args.threads, out=out, worst=args.worst,
+                   progress=True)
+    written = result.written
     c = result.columns
     print(f"{result.robot} / {result.controller}: {result.runs} runs from {args.spec}, "
           f"{int(c['recovered'].sum())} recovered, {int(c['diverged'].sum())} diverged")

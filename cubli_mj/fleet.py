@@ -171,10 +171,11 @@ class Fleet:
         return self.batch.expand(field)
 
     def initial_states(self, tilt_deg=None, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-        """(qpos (n, nq), qvel (n, nv)) at rest tilted by ``tilt_deg`` (one angle for all, or one per run) as the
-        robot's ``tilt_meaning`` says."""
-        tilts = np.broadcast_to(np.asarray(self.robot.start_tilt_deg(self.sim.controller_name)
-                                           if tilt_deg is None else tilt_deg, float), (self.n,))
+        """(qpos (k, nq), qvel (k, nv)) at rest tilted by ``tilt_deg`` as the robot's ``tilt_meaning`` says: one
+        angle (or None, the controller's start) for each of the n runs, or a (k,) array of angles."""
+        tilts = np.asarray(self.robot.start_tilt_deg(self.sim.controller_name) if tilt_deg is None else tilt_deg,
+                           float)
+        tilts = np.broadcast_to(tilts, (self.n,)) if tilts.ndim == 0 else tilts
         states = [self.sim.initial_state(float(a), seed=seed) for a in tilts]
         return np.array([s[0] for s in states]), np.array([s[1] for s in states])
 

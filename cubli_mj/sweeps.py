@@ -198,14 +198,17 @@ class SweepResult:
     controller: str
     columns: dict[str, np.ndarray]
     metadata: dict = field(default_factory=dict)
+    #: the files :func:`sweep` wrote (with ``out``), in order
+    written: list = field(default_factory=list)
 
     @property
     def runs(self) -> int:
         return len(self.columns["recovered"])
 
-    def save(self, out: str | Path) -> list[str]:
-        """Write ``results.parquet`` (with the metadata), ``results.csv``, the figures and, last,
-        ``summary.json`` into ``out``; returns the names written."""
+    def save(self, out: str | Path, worst=None) -> list[str]:
+        """Write ``results.parquet`` (with the metadata), ``results.csv``, the figures, with ``worst`` (a function
+        writing a rerun recording at the path it is given) ``worst_runs.rrd``, and, last, ``summary.json`` into
+        ``out``; returns the names written."""
         import pyarrow as pa
         import pyarrow.parquet as pq
 
@@ -225,9 +228,13 @@ class SweepResult:
             with atomic_path(out / f"{stem}.png") as tmp:
                 figure.savefig(tmp, format="png", dpi=120)
             written.append(f"{stem}.png")
+        worst_labels = None
+        if worst is not None:
+            worst_labels = worst(out / "worst_runs.rrd")
+            written.append("worst_runs.rrd")
         summary = {"robot": self.robot, "controller": self.controller, "runs": self.runs,
                    "recovered": int(self.columns["recovered"].sum()), "files": written + ["summary.json"],
-                   **self.metadata}
+                   **({"worst_runs": worst_labels} if worst_labels is not None else {}), **self.metadata}
         with atomic_path(out / "summary.json") as tmp:
             tmp.write_text(json.dumps(summary, indent=2) + "\n")
         return written + ["summary.json"]
@@ -288,8 +295,54 @@ def _git_revision() -> str:
         return "unknown (not a git checkout)"
 
 
+def starts(fleet, spec: SweepSpec, inputs: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The initial (qpos, qvel) of the runs whose axis values are ``inputs`` (``{axis: (k,)}``): at rest tilted
+    by ``tilt_deg`` (default the controller's start), turned about the vertical by ``direction_deg``, every
+    wheel at ``wheel_speed_rad_s``."""
+    from cubli_mj import quaternion as quat
+
+    count = len(next(iter(inputs.values())))
+    qpos, qvel = fleet.initial_states(inputs.get("tilt_deg", np.full(count, fleet.robot.start_tilt_deg(
+        fleet.sim.controller_name))))
+    if "direction_deg" in inputs:
+        for k, angle in enumerate(np.radians(inputs["direction_deg"])):
+            qpos[k] = fleet.robot.turn_about_vertical(qpos[k], quat.from_axis_angle((0.0, 0.0, 1.0), float(angle)))
+    if "wheel_speed_rad_s" in inputs:
+        rates = fleet.robot.wheel_rates(fleet.params)
+        if rates is None:
+            raise ParamError(f"{spec.source}: axis wheel_speed_rad_s: the {fleet.robot.name} has no wheel-rate state")
+        qvel[:, rates] = np.asarray(inputs["wheel_speed_rad_s"])[:, None]
+    return qpos, qvel
+
+
+def worst_runs(result: "SweepResult", count: int) -> list[int]:
+    """The rows of the ``count`` worst runs: those that diverged, earliest first, then the largest peak tilts."""
+    c = result.columns
+    order = sorted(range(result.runs), key=lambda k: (not c["diverged"][k],
+                                                       c["divergence_time_s"][k] if c["diverged"][k] else 0.0,
+                                                       -c["max_tilt_deg"][k]))
+    return order[:count]
+
+
+def log_worst(result: "SweepResult", fleet, spec: SweepSpec, path: Path, count: int) -> list[str]:
+    """Re-simulate the ``count`` worst runs on the single path (``Sim.run``) and write them into one rerun
+    recording at ``path``, each under its own entity root; returns their labels."""
+    from cubli_mj.rerun_log import LoggedRun, write_runs_rrd
+
+    rows = worst_runs(result, count)
+    inputs = {name: result.columns[name][rows] for name in (*spec.grid, *spec.uniform)}
+    qpos, qvel = starts(fleet, spec, inputs)
+    logged = []
+    for k, row in enumerate(rows):
+        label = f"run {row}: " + ", ".join(f"{name} {inputs[name][k]:.4g}" for name in inputs)
+        run = fleet.sim.run(spec.duration_s, state=(qpos[k], qvel[k]))
+        logged.append(LoggedRun(label, fleet.sim.model, run.trajectory, run.panels()))
+    write_runs_rrd(path, logged, f"{result.robot} / {result.controller}: the {len(rows)} worst runs of the sweep")
+    return [run.label for run in logged]
+
+
 def sweep(robot: str, spec: str | Path | Mapping | SweepSpec, *, params=None, threads: int = 0,
-          out: str | Path | None = None, progress: bool = False) -> SweepResult:
+          out: str | Path | None = None, worst: int = 5, progress: bool = False) -> SweepResult:
     """Run the sweep ``spec`` (a sweep file, its contents as a dict, or a :class:`SweepSpec`) of ``robot`` on
     the fleet engine, ``chunk`` runs at a time on ``threads`` MuJoCo threads (0: one per CPU).
 
@@ -298,7 +351,8 @@ def sweep(robot: str, spec: str | Path | Mapping | SweepSpec, *, params=None, th
         spec: the sweep (see the module docstring).
         params: the base parameters (as in :func:`cubli_mj.make`); the sweep's overrides apply on top.
         threads: MuJoCo's threads.
-        out: a directory for the table, the figures and ``summary.json``; None writes nothing.
+        out: a directory for the table, the figures, ``worst_runs.rrd`` and ``summary.json``; None writes nothing.
+        worst: how many of the worst runs ``worst_runs.rrd`` holds, re-simulated on the single path (0: none).
         progress: a progress bar (tqdm) on stderr when it is a terminal.
 
     Returns:
@@ -306,7 +360,6 @@ def sweep(robot: str, spec: str | Path | Mapping | SweepSpec, *, params=None, th
     """
     import mujoco
 
-    from cubli_mj import quaternion as quat
     from cubli_mj.fleet import Fleet
 
     spec = spec if isinstance(spec, SweepSpec) else load_spec(spec)
@@ -326,17 +379,7 @@ def sweep(robot: str, spec: str | Path | Mapping | SweepSpec, *, params=None, th
             fleet = Fleet(robot, size, controller=controller, params=params, overrides=spec.overrides,
                           nthread=threads)
         chunk = {name: values[start:start + size] for name, values in inputs.items()}
-        qpos, qvel = fleet.initial_states(chunk.get("tilt_deg"))
-        if "direction_deg" in chunk:
-            for k, angle in enumerate(np.radians(chunk["direction_deg"])):
-                turn = quat.from_axis_angle((0.0, 0.0, 1.0), float(angle))
-                qpos[k] = fleet.robot.turn_about_vertical(qpos[k], turn)
-        if "wheel_speed_rad_s" in chunk:
-            rates = fleet.robot.wheel_rates(fleet.params)
-            if rates is None:
-                raise ParamError(f"{spec.source}: axis wheel_speed_rad_s: the {robot} has no wheel-rate state")
-            qvel[:, rates] = chunk["wheel_speed_rad_s"][:, None]
-        result = fleet.run(spec.duration_s, states=(qpos, qvel))
+        result = fleet.run(spec.duration_s, states=starts(fleet, spec, chunk))
         for name, values in chunk.items():
             columns[name].extend(values.tolist())
         for name in METRICS:
@@ -355,5 +398,6 @@ def sweep(robot: str, spec: str | Path | Mapping | SweepSpec, *, params=None, th
                 "git_revision": _git_revision()}
     swept = SweepResult(robot, fleet.sim.controller_name, table, metadata)
     if out is not None:
-        swept.save(out)
+        swept.written = swept.save(out, worst=(lambda path: log_worst(swept, fleet, spec, path, worst))
+                                   if worst else None)
     return swept

@@ -62,12 +62,23 @@ def test_a_sweep_is_the_fleet_and_the_single_runs(tmp_path):
     single = sim.run(3.0, state=(qpos, qvel)).summary
     assert c["final_tilt_deg"][1] == pytest.approx(single["final_tilt_deg"], abs=1e-9)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["region_of_attraction.png", "results.csv",
-                                                          "results.parquet", "settling_times.png", "summary.json"]
+                                                          "results.parquet", "settling_times.png", "summary.json",
+                                                          "worst_runs.rrd"]
     table = pq.read_table(tmp_path / "results.parquet")
     assert table.num_rows == 6 and "final_wheel_speed_3_rad_s" in table.column_names
     meta = {k.decode(): json.loads(v) for k, v in table.schema.metadata.items()}
     assert meta["controller"] == "nonlinear" and meta["mujoco_version"] and meta["git_revision"]
-    assert json.loads((tmp_path / "summary.json").read_text())["recovered"] == 3
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["recovered"] == 3
+    # the worst runs, re-simulated on the single path: the three that fell (35 deg), the earliest fall first
+    assert len(summary["worst_runs"]) == 5 and all("tilt_deg 35" in label for label in summary["worst_runs"][:3])
+    import rerun as rr
+
+    from cubli_mj.rerun_log import slug
+
+    entities = {chunk.entity_path for chunk in rr.chunk.RrdReader(tmp_path / "worst_runs.rrd").stream()}
+    for label in summary["worst_runs"]:  # every re-simulated run under its own root, with its plots
+        assert any(e.strip("/").startswith(slug(label) + "/plots") for e in entities), label
 
 
 def test_the_cli_and_the_shipped_sweep_files(tmp_path, capsys):
