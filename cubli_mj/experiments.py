@@ -202,7 +202,6 @@ def logged_run(robot_name: str, label: str, duration: float, *, controller: str 
     ``log_series`` for the plot panels of the log. With ``estimator`` the controller acts on that estimator's
     state from the robot's sensors (noise drawn from ``seed``), and the log shows both."""
     from cubli_mj.rerun_log import LoggedRun
-    from cubli_mj.run import estimation_series
     from cubli_mj.sim import make
 
     if params is None:
@@ -212,10 +211,7 @@ def logged_run(robot_name: str, label: str, duration: float, *, controller: str 
                                                         else controller)
     sim = make(robot_name, controller=chosen, estimator=estimator, params=params)
     run = sim.run(duration, tilt_deg=tilt_deg, state=state, seed=seed, disturbances=disturbances)
-    panels = (series or sim.robot.log_series)(params, run.trajectory)
-    if run.trajectory.estimated_qpos is not None:
-        panels.update(estimation_series(sim.robot, run.trajectory))
-    logged = LoggedRun(label, sim.model, run.trajectory, panels)
+    logged = LoggedRun(label, sim.model, run.trajectory, run.panels(series))
     return SimRun(label, params, run.trajectory, run.summary, logged)
 
 

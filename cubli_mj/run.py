@@ -223,14 +223,20 @@ class Run:
         """One applied motor torque over time by its layout label, e.g. ``run.ctrl("tau_1")`` [N m]."""
         return self._column("ctrl", self.robot.ctrl_labels, label)
 
-    def panels(self) -> dict:
-        """The plot panels of the logs: ``{panel title: {line name: (N,) array}}`` (the robot's, and with an
-        estimator the true against the estimated state)."""
+    def panels(self, series=None) -> dict:
+        """The plot panels of the logs: ``{panel title: {line name: (N,) array}}``: the robot's (or those of
+        ``series(params, trajectory)``, an experiment's own), and with an estimator the true against the
+        estimated state."""
+        if series is not None:
+            return self._with_estimates(series(self.params, self.trajectory))
         if self._panels is None:
-            self._panels = self.robot.log_series(self.params, self.trajectory)
-            if self.trajectory.estimated_qpos is not None:
-                self._panels.update(estimation_series(self.robot, self.trajectory))
+            self._panels = self._with_estimates(self.robot.log_series(self.params, self.trajectory))
         return self._panels
+
+    def _with_estimates(self, panels: dict) -> dict:
+        if self.trajectory.estimated_qpos is not None:
+            panels.update(estimation_series(self.robot, self.trajectory))
+        return panels
 
     @property
     def title(self) -> str:

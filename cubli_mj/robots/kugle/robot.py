@@ -30,7 +30,7 @@ class Variant:
     """One MuJoCo model of the Kugle: how to build it, read it and start it."""
 
     to_xml: Callable  # (params) -> MJCF text
-    compile_xml: Callable  # (xml) -> MjModel
+    compile_xml: Callable | None  # (xml) -> MjModel; None: MuJoCo's plain compile
     thesis_state: Callable  # (qpos, qvel) -> the thesis's state (5.97)
     body_quaternion: Callable  # (qpos) -> the body's attitude in the world
     tilt_rad: Callable  # (qpos) -> the body's tilt [rad]
@@ -50,16 +50,10 @@ def _rollers_rest_state(params: Params, q_body):
     return rollers.initial_state(params, rollers.compile_rollers_model(params), q_body)
 
 
-def _compile_xml_string(xml: str):
-    import mujoco
-
-    return mujoco.MjModel.from_xml_string(xml)
-
-
 VARIANTS = {
     "ideal": Variant(builder.to_xml, builder.model_from_xml, conventions.thesis_state, conventions.body_quaternion,
                      conventions.body_tilt, _ideal_rest_state, sensors=True, labels_fit=True),
-    "rollers": Variant(rollers.to_xml, _compile_xml_string, rollers.thesis_state, rollers.body_quaternion,
+    "rollers": Variant(rollers.to_xml, None, rollers.thesis_state, rollers.body_quaternion,
                        rollers.body_tilt, _rollers_rest_state, sensors=False, labels_fit=False),
 }
 
@@ -93,7 +87,8 @@ class KugleSpec(RobotSpec):
         return variant(params).to_xml(params)
 
     def compile_xml(self, xml: str, params: Params):
-        return variant(params).compile_xml(xml)
+        compile_xml = variant(params).compile_xml
+        return compile_xml(xml) if compile_xml is not None else super().compile_xml(xml, params)
 
     def model_from_file(self, path):
         return builder.model_from_path(path)
