@@ -1,8 +1,10 @@
 """Disturbances a scenario can add to a run: torque pushes on a body, motor-torque offsets and sensor offsets.
 
 * :class:`Push`: a force and torque (world frame, at the body's centre of mass) on a named body during
-  ``[t_start, t_start + duration)``, through MuJoCo's ``xfrc_applied`` at every dynamics evaluation (every RK4
-  stage), e.g. the hand pushes of Bobrow §9.1.
+  ``[t_start, t_start + duration)``, through MuJoCo's ``xfrc_applied``, set at the start of every physics step
+  whose start time is in the window and held over its RK4 stages (so a window on the step grid delivers exactly
+  its impulse; sampled stage by stage, the step before t_start would get a sixth of a step of it), e.g. the hand
+  pushes of Bobrow §9.1.
 * :class:`MotorOffset`: a torque added to what the controller asks of each motor during a window, before the
   actuator limits (a software-injected disturbance as in Bobrow §9.4, "0.2 N m for 0.2 s on the x and y
   motors", or a constant motor offset with ``duration = inf``). The motors cannot deliver more than their limits,

@@ -36,7 +36,11 @@ from cubli_mj.sim import make
 
 class Elementwise:
     """A batched law from a controller written elementwise: it is called once per tick with the transposed
-    states of the active runs, so that each of its variables is an array with one entry per run."""
+    states of every run (those that stopped too: their rows are frozen, their torques unused), so that each of
+    its variables is an array with one entry per run and its state, if it keeps any, stays aligned with the
+    runs."""
+
+    every_run = True
 
     def __init__(self, controller):
         if not getattr(controller, "elementwise", False):
@@ -49,12 +53,18 @@ class Elementwise:
 
     def __call__(self, t: float, qpos: np.ndarray, qvel: np.ndarray, runs: np.ndarray) -> np.ndarray:
         tau = self.controller(t, qpos.T, qvel.T)
-        return np.array([np.broadcast_to(v, (len(runs),)) for v in tau]).T
+        out = np.empty((len(runs), len(tau)))
+        for k, column in enumerate(tau):
+            out[:, k] = column
+        return out
 
 
 class OnePerRun:
     """A batched law from any controller: ``make_controller()`` builds one instance per run (controllers may
-    keep state), each called with its run's state as lists of floats, as in the control callback."""
+    keep state), each called with its run's state as lists of floats, as in the control callback; only the
+    runs still going are called."""
+
+    every_run = False
 
     def __init__(self, make_controller: Callable[[], object], name: str):
         self.make_controller, self.name = make_controller, name
@@ -79,15 +89,79 @@ def limit_torques(limits, tau: np.ndarray, speed: np.ndarray) -> np.ndarray:
     return np.clip(tau, -hi, hi)
 
 
+class FleetDisturbances:
+    """Every run's pushes and motor offsets (:mod:`cubli_mj.disturbances`) as flat arrays, one row per
+    disturbance with the run it belongs to, so that a tick costs a few array operations whatever their number.
+
+    Applied as on the single path: a motor offset is added to the controller's request at the control ticks in
+    its window (before the motor limits); a push's wrench is set in ``xfrc_applied`` at the start of every
+    physics step whose start time (each run's own ``time``) is in its window and held over the step.
+    """
+
+    def __init__(self, model, per_run: Sequence, main_body: str):
+        from cubli_mj.disturbances import AppliedDisturbances
+
+        offsets, pushes = [], []
+        for run, disturbances in enumerate(per_run):
+            if not disturbances:
+                continue
+            if disturbances.sensor is not None:
+                raise ParamError("a sensor offset is not supported in a fleet; misalign the IMU in the parameters "
+                                 "(sensors.gyro_misalignment_deg) or run it on the single path")
+            applied = AppliedDisturbances(model, disturbances, main_body)  # validates bodies and motor counts
+            offsets += [(run, o.t_start, o.t_start + o.duration, o.torque) for o in applied.motor_offsets]
+            pushes += [(run, body, p.t_start, p.t_start + p.duration, (*p.force, *p.torque))
+                       for body, p in applied.pushes]
+        self.offset_run = np.array([o[0] for o in offsets], int)
+        self.offset_window = np.array([o[1:3] for o in offsets], float).reshape(-1, 2)
+        self.offset_torque = np.array([o[3] for o in offsets], float).reshape(-1, model.nu)
+        self.push_run = np.array([p[0] for p in pushes], int)
+        self.push_body = np.array([p[1] for p in pushes], int)
+        self.push_window = np.array([p[2:4] for p in pushes], float).reshape(-1, 2)
+        self.push_wrench = np.array([p[4] for p in pushes], float).reshape(-1, 6)
+        self.pushed_bodies = np.unique(self.push_body)
+        self.n, self.nu = len(per_run), model.nu
+
+    @property
+    def pushes(self) -> bool:
+        return len(self.push_run) > 0
+
+    def add_motor_offsets(self, t: float, tau: np.ndarray, rows) -> None:
+        """Add, in place, the offsets active at ``t`` to the requests ``tau`` (k, nu) of the runs ``rows`` (two
+        offsets active at once on one run are summed before they are added: the last bit may differ from the
+        single path's one after the other)."""
+        if not len(self.offset_run):
+            return
+        on = (self.offset_window[:, 0] <= t) & (t < self.offset_window[:, 1])
+        if on.any():
+            extra = np.zeros((self.n, self.nu))
+            np.add.at(extra, self.offset_run[on], self.offset_torque[on])
+            tau += extra[rows]
+
+    def apply_pushes(self, time: np.ndarray, xfrc: np.ndarray) -> None:
+        """Set every run's pushed rows of ``xfrc`` (n, nbody, 6) to the sum of its pushes active at its ``time``."""
+        xfrc[:, self.pushed_bodies] = 0.0
+        on = (self.push_window[:, 0] <= time[self.push_run]) & (time[self.push_run] < self.push_window[:, 1])
+        np.add.at(xfrc, (self.push_run[on], self.push_body[on]), self.push_wrench[on])
+
+    def push_edge_within(self, t0: float, t1: float) -> bool:
+        """Whether a push starts or ends in (t0, t1] (a tick over which pushes must be stepped one step at a
+        time), with a margin for the rounding of the accumulated time."""
+        edges = self.push_window.ravel()
+        return bool(((edges > t0 - 1e-9) & (edges <= t1 + 1e-9)).any())
+
+
 @dataclass
 class FleetResult:
     """Per-run results of :meth:`Fleet.run`, one entry (row) per run, all at the control ticks.
 
     ``recovered``: did not diverge and ended within the settling band; ``settling_time_s``: the earliest tick
     after which the tilt stays within ``settling_band_deg`` = max(2 % of the initial tilt, 0.1 deg), NaN if it
-    never does; ``diverged`` and ``divergence_time_s`` (NaN if it did not); tilts [deg], applied torques [N m],
-    wheel speeds [rad/s]; ``qpos``/``qvel`` the final states (of a diverged run: where it stopped). With
-    ``record``, ``trajectory_qpos`` (N, ticks + 1, nq) and ``trajectory_qvel``.
+    never does; ``diverged``, ``divergence_time_s`` (NaN if it did not, or if only MuJoCo's warnings say so) and
+    ``divergence_reason`` ("" or why: the tilt limit, a non-finite state, MuJoCo warnings, as the single path
+    says); tilts [deg], applied torques [N m], wheel speeds [rad/s]; ``qpos``/``qvel`` the final states (of a
+    diverged run: where it stopped). With ``record``, ``trajectory_qpos`` (N, ticks + 1, nq),
+    ``trajectory_qvel`` and ``trajectory_ctrl`` (N, ticks, nu: the torques applied over each tick).
     """
 
     t_end: float
@@ -98,6 +172,7 @@ class FleetResult:
     settling_time_s: np.ndarray
     diverged: np.ndarray
     divergence_time_s: np.ndarray
+    divergence_reason: np.ndarray
     max_abs_torque_Nm: np.ndarray
     max_abs_wheel_speed_rad_s: np.ndarray
     final_wheel_speed_rad_s: np.ndarray
@@ -106,6 +181,7 @@ class FleetResult:
     wall_time_s: float
     trajectory_qpos: np.ndarray | None = None
     trajectory_qvel: np.ndarray | None = None
+    trajectory_ctrl: np.ndarray | None = None
 
     @property
     def recovered(self) -> np.ndarray:
@@ -183,10 +259,24 @@ class Fleet:
         """Every run's tilt [deg]: the robots' tilt functions are elementwise, so one call on the transpose."""
         return np.degrees(np.broadcast_to(self.tilt_rad(qpos.T), (len(qpos),)))
 
+    def _disturbances(self, disturbances) -> FleetDisturbances | None:
+        """None, one :class:`cubli_mj.disturbances.Disturbances` for every run, or a sequence of n (each None or
+        one), as flat arrays."""
+        if not disturbances:
+            return None
+        per_run = [disturbances] * self.n if not isinstance(disturbances, Sequence) else list(disturbances)
+        if len(per_run) != self.n:
+            raise ParamError(f"disturbances: {len(per_run)} given for a fleet of {self.n} runs; give one for "
+                             "every run, or one for all")
+        batched = FleetDisturbances(self.model, per_run, self.robot.main_body)
+        return batched if len(batched.offset_run) or batched.pushes else None
+
     def run(self, duration: float | None = None, *, tilt_deg=None, states=None, seed: int = 0,
-            record: bool = False) -> FleetResult:
+            disturbances=None, record: bool = False) -> FleetResult:
         """Run every member for ``duration`` s (default the robot's) from ``states`` = (qpos (n, nq), qvel (n, nv))
-        or at rest from ``tilt_deg`` (scalar or (n,)); see :class:`FleetResult`."""
+        or at rest from ``tilt_deg`` (scalar or (n,)), with ``disturbances`` (None, one
+        :class:`cubli_mj.disturbances.Disturbances` for all, or one per run: pushes and motor offsets); see
+        :class:`FleetResult`."""
         import time
 
         duration = self.robot.default_duration_s if duration is None else duration
@@ -194,13 +284,18 @@ class Fleet:
             raise ParamError(f"duration {duration}: must be a finite number of seconds > 0")
         qpos0, qvel0 = self.initial_states(tilt_deg, seed) if states is None else (np.asarray(s, float)
                                                                                    for s in states)
+        if qpos0.shape != (self.n, self.model.nq) or qvel0.shape != (self.n, self.model.nv):
+            raise ParamError(f"states: qpos {qpos0.shape} and qvel {qvel0.shape} given; a fleet of {self.n} runs "
+                             f"needs ({self.n}, {self.model.nq}) and ({self.n}, {self.model.nv})")
+        shocks = self._disturbances(disturbances)
         m, n, b = self.model, self.n, self.batch
-        ticks = int(round(duration / m.opt.timestep)) // self.steps_per_tick
-        period = self.steps_per_tick * m.opt.timestep
+        h, per_tick = m.opt.timestep, self.steps_per_tick
+        ticks = int(round(duration / h)) // per_tick
+        period = per_tick * h
         if self._varied:
             b.set_const()
         b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
-        qpos, qvel, ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
+        qpos, qvel, ctrl, clock = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl"), b.bind("time")
         qpos[:], qvel[:] = qpos0, qvel0
         ctrl[:] = 0.0
         wheel_speed = _wheel_speed_of(m)
@@ -211,6 +306,7 @@ class Fleet:
         def speed_of(runs, v):
             return wheel_speed(v) if wheel_speed is not None else speeds[runs]
         qfrc = b.bind("qfrc_applied") if self.passive is not None else None
+        xfrc = b.bind("xfrc_applied") if shocks is not None and shocks.pushes else None
         self.law.reset(n)
 
         tilt0 = self._tilts_deg(qpos)
@@ -218,47 +314,80 @@ class Fleet:
         max_tilt, last_outside = tilt0.copy(), np.where(tilt0 > band, 0, -1)
         max_tau, max_speed = np.zeros(n), np.abs(speed_of(np.arange(n), qvel)).max(axis=1)
         diverged, t_div = np.zeros(n, bool), np.full(n, np.nan)
+        reason = np.full(n, "", dtype=object)
         limit = self.params.simulation.divergence_tilt_deg
         final_tilt = tilt0.copy()
         traj_q = np.empty((n, ticks + 1, m.nq)) if record else None
         traj_v = np.empty((n, ticks + 1, m.nv)) if record else None
+        traj_u = np.zeros((n, ticks, m.nu)) if record else None
         active = everyone = np.arange(n)
         wall0 = time.perf_counter()
-        for k in range(ticks + 1):
-            rows = slice(None) if len(active) == n else active  # a view, not a copy, while all run
-            q, v = qpos[rows], qvel[rows]
-            if record:
-                traj_q[active, k], traj_v[active, k] = q, v
-            tilt = self._tilts_deg(q)
-            final_tilt[active] = tilt
-            max_tilt[active] = np.maximum(max_tilt[active], tilt)
-            last_outside[active] = np.where(tilt > band[active], k, last_outside[active])
-            fell = (tilt > limit) | ~np.isfinite(q).all(axis=1) | ~np.isfinite(v).all(axis=1)
-            if fell.any():
-                diverged[active[fell]], t_div[active[fell]] = True, k * period
-                active = active[~fell]
-                if record:  # a stopped run's rows repeat where it stopped
-                    for r in np.nonzero(diverged)[0]:
-                        traj_q[r, k:], traj_v[r, k:] = qpos[r], qvel[r]
-                rows = active
+        with np.errstate(invalid="ignore", over="ignore"):  # the frozen rows of runs that blew up
+            for k in range(ticks + 1):
+                rows = slice(None) if len(active) == n else active  # a view, not a copy, while all run
                 q, v = qpos[rows], qvel[rows]
-            if k == ticks or len(active) == 0:
-                break
-            tau = limit_torques(self.limits, self.law(k * period, q, v, active), speed_of(rows, v))
-            ctrl[rows] = tau
-            max_tau[rows] = np.maximum(max_tau[rows], np.abs(tau).max(axis=1))
-            if qfrc is not None:  # held over the tick (the single path evaluates them at every RK4 stage)
-                f = np.zeros((len(active), m.nv))
-                self.passive(q.T, v.T, f.T)
-                qfrc[rows] = f
-            b.step(None if len(active) == n else active, nstep=self.steps_per_tick, stage=stage)
-            max_speed[rows] = np.maximum(max_speed[rows], np.abs(speed_of(rows, qvel[rows])).max(axis=1))
+                if record:
+                    traj_q[active, k], traj_v[active, k] = q, v
+                tilt = self._tilts_deg(q)
+                final_tilt[active] = tilt
+                max_tilt[active] = np.maximum(max_tilt[active], tilt)
+                last_outside[active] = np.where(tilt > band[active], k, last_outside[active])
+                finite = np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)
+                fell = ~finite | (tilt > limit)
+                if fell.any():
+                    stopped = active[fell]
+                    diverged[stopped], t_div[stopped] = True, k * period
+                    reason[stopped] = np.where(finite[fell], f"tilt exceeded the divergence limit ({limit:g} deg)",
+                                               "non-finite state")
+                    if record:  # a stopped run's rows repeat where it stopped
+                        for r in stopped:
+                            traj_q[r, k:], traj_v[r, k:] = qpos[r], qvel[r]
+                    active = active[~fell]
+                    rows = active
+                    q, v = qpos[rows], qvel[rows]
+                if k == ticks or len(active) == 0:
+                    break
+                t = k * period
+                if self.law.every_run:
+                    tau = self.law(t, qpos, qvel, everyone)[rows]
+                else:
+                    tau = self.law(t, q, v, active)
+                if shocks is not None:
+                    shocks.add_motor_offsets(t, tau, active)
+                tau = limit_torques(self.limits, tau, speed_of(rows, v))
+                ctrl[rows] = tau
+                if record:
+                    traj_u[active, k] = tau
+                max_tau[rows] = np.maximum(max_tau[rows], np.abs(tau).max(axis=1))
+                if qfrc is not None:  # held over the tick (the single path evaluates them at every RK4 stage)
+                    f = np.zeros((len(active), m.nv))
+                    self.passive(q.T, v.T, f.T)
+                    qfrc[rows] = f
+                ids = None if len(active) == n else active
+                if xfrc is None or (per_tick > 1 and not shocks.push_edge_within(t, t + period)):
+                    if xfrc is not None:
+                        shocks.apply_pushes(clock, xfrc)
+                    b.step(ids, nstep=per_tick, stage=stage)
+                else:  # a push begins or ends in this tick: set the pushes at every physics step
+                    for _ in range(per_tick):
+                        shocks.apply_pushes(clock, xfrc)
+                        b.step(ids, nstep=1, stage=stage)
+                max_speed[rows] = np.maximum(max_speed[rows], np.abs(speed_of(rows, qvel[rows])).max(axis=1))
         wall = time.perf_counter() - wall0
+        self._warned(diverged, reason)
         settle = np.where(last_outside < 0, 0.0, (last_outside + 1) * period)
         settle = np.where(diverged | (last_outside == ticks), np.nan, settle)
         return FleetResult(
             t_end=ticks * period, initial_tilt_deg=tilt0, final_tilt_deg=final_tilt, max_tilt_deg=max_tilt,
             settling_band_deg=band, settling_time_s=settle, diverged=diverged, divergence_time_s=t_div,
-            max_abs_torque_Nm=max_tau, max_abs_wheel_speed_rad_s=max_speed,
-            final_wheel_speed_rad_s=np.array(speed_of(everyone, qvel)),
-            qpos=qpos.copy(), qvel=qvel.copy(), wall_time_s=wall, trajectory_qpos=traj_q, trajectory_qvel=traj_v)
+            divergence_reason=reason, max_abs_torque_Nm=max_tau, max_abs_wheel_speed_rad_s=max_speed,
+            final_wheel_speed_rad_s=np.array(speed_of(everyone, qvel)), qpos=qpos.copy(), qvel=qvel.copy(),
+            wall_time_s=wall, trajectory_qpos=traj_q, trajectory_qvel=traj_v, trajectory_ctrl=traj_u)
+
+    def _warned(self, diverged: np.ndarray, reason: np.ndarray) -> None:
+        """Mark, as the single path does, the runs MuJoCo warned about as diverged (an unstable acceleration makes
+        MuJoCo reset a run to the model's default state, which would otherwise look like a recovery)."""
+        counts = self.batch.warning[:, :, 1]
+        for r in np.nonzero(counts.any(axis=1) & ~diverged)[0]:
+            named = {mujoco.mjtWarning(i).name: int(c) for i, c in enumerate(counts[r]) if c}
+            diverged[r], reason[r] = True, f"MuJoCo warnings {named}"

@@ -173,12 +173,13 @@ class Simulation:
     def _callback(self, m, d) -> None:
         if self.passive is not None:
             self.passive(d.qpos, d.qvel, d.qfrc_applied)
-        disturbances = self.disturbances
-        if disturbances is not None and disturbances.pushes:
-            disturbances.apply_pushes(d.time, d.xfrc_applied)
         if not self._step_start:
             return
         self._step_start = False
+        disturbances = self.disturbances
+        if disturbances is not None and disturbances.pushes:
+            # once per physics step, held over its RK4 stages: a window on the step grid acts exactly over its steps
+            disturbances.apply_pushes(d.time, d.xfrc_applied)
         # half a physics step of slack absorbs the rounding of the accumulated d.time
         if d.time + 0.5 * m.opt.timestep < self._next_tick:
             return

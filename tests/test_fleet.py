@@ -136,3 +136,43 @@ def test_per_run_model_values_against_the_nominal_controller():
         mujoco.mj_setConst(sim.model, sim.data)
         single = sim.run(2.0, tilt_deg=10.0)
         assert np.abs(result.qpos[k] - single["qpos"][-1]).max() < 1e-9
+
+
+@pytest.mark.parametrize("robot, controller", [("cubli", "nonlinear"), ("kugle", "lqr")])
+def test_disturbances_in_a_fleet_equal_the_single_path(robot, controller):
+    """Per-run pushes and motor offsets: each run equals Sim.run with the same disturbances, bit for bit. The
+    Kugle's 200 Hz ticks span five physics steps, so its push starting off the tick grid (0.2031 s) is set step
+    by step within that tick, as the single path sets it at each physics step."""
+    from cubli_mj.disturbances import Disturbances, MotorOffset, Push
+
+    both = Disturbances(pushes=(Push(0.5, 0.0725, torque=(0.3, -0.2, 0.1)),),
+                        motor_offsets=(MotorOffset((0.05, 0.05, 0.05), 0.3, 0.2),))
+    push = Disturbances(pushes=(Push(0.2031, 0.05, torque=(-0.4, 0.1, 0.0)),))
+    fleet = Fleet(robot, 3, controller=controller, nthread=2)
+    tilts = [2.0, 3.0, 1.0]
+    result = fleet.run(1.5, tilt_deg=tilts, disturbances=[both, push, None], record=True)
+    for k, (tilt, shock) in enumerate(zip(tilts, [both, push, None])):
+        single = cubli_mj.make(robot, controller=controller).run(1.5, tilt_deg=tilt, disturbances=shock)
+        at_ticks = single["qpos"][::fleet.steps_per_tick]
+        assert np.array_equal(result.trajectory_qpos[k, :len(at_ticks)], at_ticks)
+    calm = cubli_mj.make(robot, controller=controller).run(1.5, tilt_deg=tilts[0])
+    assert np.abs(result.qpos[0] - calm["qpos"][-1]).max() > 1e-3  # the disturbances made a difference
+
+
+def test_a_run_mujoco_reset_is_reported_diverged():
+    """A push far beyond anything physical makes MuJoCo's acceleration non-finite; MuJoCo then resets that run
+    to the model's default state, upright and at rest, which must not count as a recovery."""
+    from cubli_mj.disturbances import Disturbances, Push
+
+    hit = Disturbances(pushes=(Push(0.1, 0.002, torque=(1e15, 0.0, 0.0)),))
+    result = Fleet("pendulum6dof", 2, nthread=2).run(1.0, tilt_deg=2.0, disturbances=[hit, None])
+    assert result.final_tilt_deg[0] < 0.1  # it does look upright
+    assert result.diverged.tolist() == [True, False] and not result.recovered[0]
+    assert "mjWARN_BADQACC" in result.divergence_reason[0] and result.divergence_reason[1] == ""
+
+
+def test_a_sensor_offset_is_refused_in_a_fleet():
+    from cubli_mj.disturbances import Disturbances, SensorOffset
+
+    with pytest.raises(ParamError, match="sensor offset"):
+        Fleet("cubli", 2).run(0.1, disturbances=Disturbances(sensor=SensorOffset((0.01, 0.0, 0.0))))
