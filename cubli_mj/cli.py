@@ -169,13 +169,21 @@ def _build_parser() -> argparse.ArgumentParser:
                        "models/sweeps/) on MuJoCo's threads. Writes DIR/results.parquet (every input and metric, "
                        "with the sweep file and versions in its metadata), DIR/results.csv, the figures "
                        "(region_of_attraction.png, settling_times.png), the worst runs re-simulated one by one "
-                       "(DIR/worst_runs.rrd) and, last, DIR/summary.json.")
+                       "(DIR/worst_runs.rrd) and, last, DIR/summary.json. With --ray the chunks of runs are Ray "
+                       "tasks, on a local Ray or on a cluster; the table is the same on every backend.")
     w.add_argument("robot", help=f"robot name ({robots})")
     w.add_argument("spec", type=Path, metavar="SPEC.toml", help="the sweep file")
     w.add_argument("--out", type=Path, metavar="DIR", help="output directory (default runs/sweeps/<file stem>)")
-    w.add_argument("--threads", type=int, default=0, metavar="N", help="MuJoCo's threads (default 0: one per CPU)")
+    w.add_argument("--threads", type=int, default=0, metavar="N",
+                   help="MuJoCo's threads (default 0: one per CPU); with --ray, per worker (default 1)")
     w.add_argument("--worst", type=int, default=5, metavar="K", help="re-simulate the K worst runs on the single "
                                                                      "path into DIR/worst_runs.rrd (default 5; 0: none)")
+    w.add_argument("--ray", nargs="?", const=True, default=False, metavar="ADDRESS",
+                   help="run the chunks as Ray tasks (needs pip install 'cubli-mj[ray]'): alone, on a local Ray "
+                        "started for the sweep and stopped after it; with ADDRESS (host:port of a head node, or "
+                        "auto), on that running cluster")
+    w.add_argument("--workers", type=int, metavar="W", help="with --ray and no ADDRESS: the local Ray's workers, "
+                                                            "each on --threads threads (default: the CPUs / threads)")
     w.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
 
     v = sub.add_parser("view", help="open a saved run's run.rrd in the rerun viewer (or say how)",
@@ -373,11 +381,13 @@ def cmd_sweep(args) -> int:
     spec = load_spec(args.spec)  # a bad file fails before anything runs or any directory is made
     if args.threads < 0 or args.worst < 0:
         raise ParamError(f"--threads {args.threads} --worst {args.worst}: both must be >= 0")
+    if args.workers is not None and (args.ray is not True or args.workers < 1):
+        raise ParamError(f"--workers {args.workers}: needs --ray without an ADDRESS (a local Ray), and W >= 1")
     out = args.out if args.out is not None else Path("runs") / "sweeps" / args.spec.stem
     if out.exists() and not out.is_dir():
         raise ParamError(f"--out {out}: exists and is not a directory")
     result = sweep(args.robot, spec, params=args.params, threads=args.threads, out=out, worst=args.worst,
-                   progress=True)
+                   progress=True, ray=args.ray, workers=args.workers)
     written = result.written
     c = result.columns
     print(f"{result.robot} / {result.controller}: {result.runs} runs from {args.spec}, "

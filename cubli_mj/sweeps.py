@@ -18,6 +18,12 @@ A sweep file (TOML; examples in ``models/sweeps/``)::
 
 The runs are every combination of the grid axes, each with ``samples`` draws of the uniform axes (drawn from
 ``seed`` in a fixed order): the same file gives the same table whatever the threads or the chunk size.
+
+Each chunk is one call of :func:`run_chunk` (a pure function of the robot, the sweep, the parameters, the
+chunk's axis values and the threads), either in this process one chunk after the other, or as Ray tasks
+(``ray=``, ``cubli-mj sweep --ray [ADDRESS]``, the ``ray`` extra) on a local Ray or a cluster; the driver puts
+the chunks' columns back in run order, so the backend does not change the table either. Ray is imported only
+when it is asked for.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -341,63 +348,200 @@ def log_worst(result: "SweepResult", fleet, spec: SweepSpec, path: Path, count: 
     return [run.label for run in logged]
 
 
+def run_chunk(robot: str, spec: SweepSpec, params: Mapping | None, inputs: Mapping[str, np.ndarray],
+              threads: int) -> dict[str, np.ndarray]:
+    """One chunk of a sweep: the runs whose axis values are ``inputs`` (``{axis: (k,)}``, one entry per run),
+    stepped together on one fleet on ``threads`` MuJoCo threads (0: one per CPU).
+
+    A pure function of its arguments, all of which pickle (``params``: None for the shipped parameters, or a
+    ``{section: {key: value}}`` mapping; :class:`cubli_mj.params.Params` itself does not pickle): the local loop
+    and the Ray tasks call it alike, so a chunk's columns are the same in any process or on any machine with the
+    same versions.
+
+    Returns:
+        ``{column: (k,)}``: the axes (as given), the :data:`METRICS`, then ``final_wheel_speed_<i>_rad_s``.
+    """
+    from cubli_mj.fleet import Fleet
+
+    size = len(next(iter(inputs.values())))
+    fleet = Fleet(robot, size, controller=spec.controller, params=params, overrides=spec.overrides,
+                  nthread=threads)
+    result = fleet.run(spec.duration_s, states=starts(fleet, spec, inputs))
+    columns = {name: np.asarray(values, float) for name, values in inputs.items()}
+    columns.update({name: np.asarray(getattr(result, name)) for name in METRICS})
+    for k, column in enumerate(np.asarray(result.final_wheel_speed_rad_s).T):
+        columns[f"final_wheel_speed_{k + 1}_rad_s"] = np.ascontiguousarray(column)
+    return columns
+
+
+#: what to install for --ray, and Ray's options that keep its logs and dashboard off the sweep's terminal
+RAY_MISSING = "--ray needs Ray, which is not installed: pip install 'cubli-mj[ray]'"
+RAY_QUIET = {"include_dashboard": False, "log_to_driver": False, "configure_logging": True}
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise ParamError(RAY_MISSING) from None
+    return ray
+
+
+def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
+    """A host:port (or ray://host:port) that does not answer fails here, at once and in one line: Ray itself
+    retries an unreachable cluster for minutes."""
+    import socket
+
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit():
+        return  # "auto", or a form Ray reports itself
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        raise ParamError(f"--ray {address}: no Ray cluster answers there ({exc.strerror or exc}); give the "
+                         "head node's address as `ray start --head` prints it, or --ray alone for a local Ray") from None
+
+
+def _connect_ray(ray, address: str | bool, workers: int | None, threads: int) -> bool:
+    """Connect to Ray, unless this process already is: ``True``, a new local Ray with ``workers * threads``
+    CPUs (``workers`` default: one per ``threads`` CPUs); a string, the cluster at that address
+    (``ray.init(address=...)``). Returns whether this call made the connection (then the caller shuts it
+    down)."""
+    import logging
+
+    if ray.is_initialized():
+        return False
+    try:
+        if address is True:
+            cpus = (workers or max(1, (os.cpu_count() or 1) // threads)) * threads
+            ray.init(address="local", num_cpus=cpus, logging_level=logging.ERROR, **RAY_QUIET)
+        else:
+            _check_reachable(address)
+            ray.init(address=address, logging_level=logging.ERROR, **RAY_QUIET)
+    except ParamError:
+        raise
+    except Exception as exc:  # Ray's errors for an address it cannot use: ValueError, ConnectionError, ...
+        where = "a local Ray" if address is True else f"the Ray cluster at {address}"
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise ParamError(f"--ray: could not connect to {where}: {first}") from None
+    return True
+
+
+def _chunks_on_ray(robot, spec, params, inputs, bounds, threads, address, workers, collect) -> None:
+    """Run every chunk ``bounds[i] = (start, size)`` as a Ray task (``threads`` CPUs each) and hand each one's
+    columns to ``collect(i, columns)`` as it finishes; a few tasks per worker are in flight at a time, so the
+    driver holds finished chunks only."""
+    ray = _import_ray()
+    started = _connect_ray(ray, address, workers, threads)
+    try:
+        task = ray.remote(num_cpus=threads)(run_chunk)  # a lost worker's chunk is rerun: it is pure
+        spec_ref, params_ref = ray.put(spec), ray.put(params)
+        window = max(2, 2 * int(ray.cluster_resources().get("CPU", 1) // threads))
+        pending, queued = {}, iter(enumerate(bounds))
+        for index, (start, size) in itertools.islice(queued, window):
+            pending[task.remote(robot, spec_ref, params_ref, _slice(inputs, start, size), threads)] = index
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            index = pending.pop(done[0])
+            try:
+                columns = {name: np.array(values) for name, values in ray.get(done[0]).items()}  # own copies
+            except ray.exceptions.RayTaskError as exc:
+                if isinstance(exc.cause, ParamError):
+                    raise ParamError(str(exc.cause)) from None
+                raise
+            collect(index, columns)
+            for index, (start, size) in itertools.islice(queued, 1):
+                pending[task.remote(robot, spec_ref, params_ref, _slice(inputs, start, size), threads)] = index
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _slice(inputs: Mapping[str, np.ndarray], start: int, size: int) -> dict[str, np.ndarray]:
+    return {name: np.ascontiguousarray(values[start:start + size]) for name, values in inputs.items()}
+
+
 def sweep(robot: str, spec: str | Path | Mapping | SweepSpec, *, params=None, threads: int = 0,
-          out: str | Path | None = None, worst: int = 5, progress: bool = False) -> SweepResult:
+          out: str | Path | None = None, worst: int = 5, progress: bool = False, ray: bool | str = False,
+          workers: int | None = None) -> SweepResult:
     """Run the sweep ``spec`` (a sweep file, its contents as a dict, or a :class:`SweepSpec`) of ``robot`` on
-    the fleet engine, ``chunk`` runs at a time on ``threads`` MuJoCo threads (0: one per CPU).
+    the fleet engine, ``chunk`` runs at a time: in this process on ``threads`` MuJoCo threads, or with ``ray``
+    each chunk a Ray task. The table is the same on every backend (rows in run order; see :func:`run_chunk`).
 
     Args:
         robot: a robot name.
         spec: the sweep (see the module docstring).
-        params: the base parameters (as in :func:`cubli_mj.make`); the sweep's overrides apply on top.
-        threads: MuJoCo's threads.
+        params: the base parameters (as in :func:`cubli_mj.make`); the sweep's overrides apply on top. They are
+            validated here and sent to the chunks as a ``{section: {key: value}}`` mapping.
+        threads: MuJoCo's threads per fleet: without Ray 0 means one per CPU; with Ray, per worker (task), 0
+            means 1.
         out: a directory for the table, the figures, ``worst_runs.rrd`` and ``summary.json``; None writes nothing.
         worst: how many of the worst runs ``worst_runs.rrd`` holds, re-simulated on the single path (0: none).
-        progress: a progress bar (tqdm) on stderr when it is a terminal.
+        progress: a progress bar (tqdm) on stderr when it is a terminal; it advances as each chunk finishes.
+        ray: False (no Ray; Ray is not imported), True (a local Ray started for the sweep and shut down after
+            it), or a cluster's address for ``ray.init(address=...)`` (e.g. ``"auto"``, ``"10.0.0.5:6379"``).
+            Either way, when this process is already connected to Ray (``ray.init`` was called), the sweep runs
+            on that connection and leaves it open. Needs ``pip install 'cubli-mj[ray]'``.
+        workers: with a local Ray started here, how many workers (default: the CPUs divided by ``threads``).
 
     Returns:
-        A :class:`SweepResult`.
+        A :class:`SweepResult`. ParamError (one line) on bad input, a missing Ray or an address that does not
+        answer.
     """
     import mujoco
 
     from cubli_mj.fleet import Fleet
+    from cubli_mj.robots import get_robot
+    from cubli_mj.sim import resolve_params
 
     spec = spec if isinstance(spec, SweepSpec) else load_spec(spec)
+    if not (isinstance(threads, int) and threads >= 0) or (workers is not None and not (
+            isinstance(workers, int) and workers >= 1)):
+        raise ParamError(f"threads {threads!r}, workers {workers!r}: threads must be >= 0 and workers >= 1")
+    if workers is not None and ray is not True:
+        raise ParamError("workers: only for a local Ray (ray=True); a cluster has the workers it has")
+    if not (ray is False or ray is None or ray is True or (isinstance(ray, str) and ray)):
+        raise ParamError(f"ray {ray!r}: give False, True (a local Ray) or a cluster address")
+    if ray:
+        _import_ray()  # a missing Ray fails before anything runs
+    # validated here, before any chunk runs; the chunks get a mapping (Params does not pickle), None as None
+    portable = None if params is None else resolve_params(get_robot(robot), params).as_dict()
     inputs = run_inputs(spec)
     n = len(next(iter(inputs.values())))
-    columns: dict[str, list] = {name: [] for name in (*inputs, *METRICS)}
-    wheels: list = []
-    fleet, controller = None, spec.controller
+    # a one-run fleet here checks the controller and the starts (e.g. a wheel-speed axis on a robot without
+    # wheel states) before anything runs, names the controller, and re-simulates the worst runs
+    local = Fleet(robot, 1, controller=spec.controller, params=portable, overrides=spec.overrides, nthread=1)
+    starts(local, spec, _slice(inputs, 0, 1))
+    bounds = [(start, min(spec.chunk, n - start)) for start in range(0, n, spec.chunk)]
+    parts: list = [None] * len(bounds)
     bar = None
     if progress and sys.stderr.isatty():
         from tqdm import tqdm
 
         bar = tqdm(total=n, unit="run", file=sys.stderr)
-    for start in range(0, n, spec.chunk):
-        size = min(spec.chunk, n - start)
-        if fleet is None or fleet.n != size:
-            fleet = Fleet(robot, size, controller=controller, params=params, overrides=spec.overrides,
-                          nthread=threads)
-        chunk = {name: values[start:start + size] for name, values in inputs.items()}
-        result = fleet.run(spec.duration_s, states=starts(fleet, spec, chunk))
-        for name, values in chunk.items():
-            columns[name].extend(values.tolist())
-        for name in METRICS:
-            columns[name].extend(np.asarray(getattr(result, name)).tolist())
-        wheels.extend(result.final_wheel_speed_rad_s.tolist())
+
+    def collect(index: int, columns: dict) -> None:
+        parts[index] = columns
         if bar is not None:
-            bar.update(size)
-    if bar is not None:
-        bar.close()
-    table = {name: np.asarray(values) for name, values in columns.items()}
-    for k, column in enumerate(np.asarray(wheels).T):
-        table[f"final_wheel_speed_{k + 1}_rad_s"] = column
-    metadata = {"sweep_file": spec.source, "sweep": spec.text, "robot": robot, "controller": fleet.sim.controller_name,
-                "duration_s": spec.duration_s or fleet.robot.default_duration_s, "overrides": list(spec.overrides),
+            bar.update(bounds[index][1])
+
+    try:
+        if ray:
+            _chunks_on_ray(robot, spec, portable, inputs, bounds, threads or 1, ray, workers, collect)
+        else:
+            for index, (start, size) in enumerate(bounds):
+                collect(index, run_chunk(robot, spec, portable, _slice(inputs, start, size), threads))
+    finally:
+        if bar is not None:
+            bar.close()
+    table = {name: np.concatenate([part[name] for part in parts]) for name in parts[0]}
+    controller = local.sim.controller_name
+    metadata = {"sweep_file": spec.source, "sweep": spec.text, "robot": robot, "controller": controller,
+                "duration_s": spec.duration_s or local.robot.default_duration_s, "overrides": list(spec.overrides),
                 "cubli_mj_version": _installed_version(), "mujoco_version": mujoco.__version__,
                 "git_revision": _git_revision()}
-    swept = SweepResult(robot, fleet.sim.controller_name, table, metadata)
+    swept = SweepResult(robot, controller, table, metadata)
     if out is not None:
-        swept.written = swept.save(out, worst=(lambda path: log_worst(swept, fleet, spec, path, worst))
+        swept.written = swept.save(out, worst=(lambda path: log_worst(swept, local, spec, path, worst))
                                    if worst else None)
     return swept

@@ -4,6 +4,8 @@ engine, the table and figures, and the same table whatever the threads or the ch
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -95,3 +97,28 @@ def test_the_cli_and_the_shipped_sweep_files(tmp_path, capsys):
     assert "4 runs" in capsys.readouterr().out
     with pytest.raises(ParamError, match="no wheel-rate state"):
         cubli_mj.sweep("kugle", small)
+
+
+def test_without_ray_nothing_imports_it(tmp_path):
+    """Ray is an optional extra: a sweep (the CLI's too) and the package never import it unless asked to."""
+    code = ("import sys\nfrom cubli_mj.cli import main\nimport cubli_mj.bench\n"
+            "assert main(['sweep', 'cubli', sys.argv[1], '--out', sys.argv[2], '--worst', '0']) == 0\n"
+            "assert 'ray' not in sys.modules, 'ray was imported'\n")
+    small = tmp_path / "small.toml"
+    small.write_text("[sweep]\nduration_s = 0.2\n[axes]\ntilt_deg = {values = [3.0, 6.0]}\n")
+    done = subprocess.run([sys.executable, "-c", code, str(small), str(tmp_path / "out")], capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+
+
+def test_ray_missing_is_one_line_saying_what_to_install(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray now raises ImportError, as when it is not installed
+    small = tmp_path / "small.toml"
+    small.write_text("[axes]\ntilt_deg = {values = [3.0]}\n")
+    assert main(["sweep", "cubli", str(small), "--out", str(tmp_path / "x"), "--ray"]) == 2
+    err = capsys.readouterr().err
+    assert "pip install 'cubli-mj[ray]'" in err and err.count("\n") == 1 and not (tmp_path / "x").exists()
+    with pytest.raises(ParamError, match="cubli-mj\\[ray\\]"):
+        cubli_mj.sweep("cubli", small, ray="auto")
+    assert main(["sweep", "cubli", str(small), "--workers", "2"]) == 2  # --workers is for a local Ray only
+    assert "--workers 2: needs --ray" in capsys.readouterr().err
