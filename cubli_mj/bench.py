@@ -82,36 +82,48 @@ def format_report(r: dict) -> str:
 
 
 def fleet_run(robot: str, params, controller_name: str, n: int, duration: float, threads: int) -> dict:
-    """The fleet engine (:mod:`cubli_mj.fleet`) against bare batched stepping of the same model on the same
-    threads, in one process: ``n`` runs of ``duration`` s from the controller's start tilt spread over the
-    directions, controlled tick by tick, against one ``Batch.step`` of all the steps at once with zero torque;
-    and the same fleet on one thread, for the threads' speed-up."""
+    """The fleet engine (:mod:`cubli_mj.fleet`) against bare batched stepping of the same runs on the same
+    threads, in one process: ``n`` runs of ``duration`` s from the controller's start tilt, controlled tick by
+    tick, against MuJoCo alone stepping the same n runs with the same torques (the ones the fleet applied,
+    replayed through one ``Batch.rollout`` call: the physics' cost depends on the trajectory, e.g. the wheels'
+    Coulomb friction takes more solver iterations while the torques change sign, so a bare run with zero torque
+    would flatter the fleet's overhead; that one is reported too); and the same fleet on one thread, for the
+    threads' speed-up."""
     import mujoco.batch
+    import numpy as np
 
     from cubli_mj.fleet import Fleet
-
-    def timed(fleet):
-        result = fleet.run(duration, states=states)
-        return result.wall_time_s, result
 
     fleet = Fleet(robot, n, controller=controller_name, params=params, nthread=threads)
     states = fleet.initial_states()
     steps = int(round(duration / fleet.model.opt.timestep))
-    controlled, result = timed(fleet)
+    result = fleet.run(duration, states=states, record=("ctrl",))
+    controlled = result.wall_time_s
+    applied = np.zeros((n, steps, fleet.model.nu))  # the steps after the last tick (if any) hold zero
+    ticked = result.trajectory_ctrl.shape[1] * fleet.steps_per_tick
+    applied[:, :ticked] = np.repeat(result.trajectory_ctrl, fleet.steps_per_tick, axis=1)
     bare_batch = mujoco.batch.Batch(fleet.model, n, threads, True)
-    bare_batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
-    bare_batch.bind("qpos")[:], bare_batch.bind("qvel")[:] = states
-    t0 = time.perf_counter()
-    bare_batch.step(nstep=steps)
-    bare = time.perf_counter() - t0
-    one_thread, _ = timed(Fleet(robot, n, controller=controller_name, params=params, nthread=1)) if threads != 1 \
-        else (controlled, None)
+
+    def bare_run(control) -> float:
+        bare_batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+        bare_batch.bind("qpos")[:], bare_batch.bind("qvel")[:] = states
+        bare_batch.bind("ctrl")[:] = 0.0
+        t0 = time.perf_counter()
+        bare_batch.rollout(steps, control=control, record=())
+        return time.perf_counter() - t0
+
+    bare = bare_run(applied)
+    del applied
+    bare_zero = bare_run(None)
+    one_thread = Fleet(robot, n, controller=controller_name, params=params, nthread=1).run(
+        duration, states=states).wall_time_s if threads != 1 else controlled
     run_steps = n * steps
     return {
         "robot": robot, "controller": controller_name, "law": type(fleet.law).__name__, "runs": n,
         "duration_s": duration, "threads": threads, "timestep_s": fleet.model.opt.timestep,
         "control_rate_hz": params.controller.rate_hz,
-        "controlled_s": controlled, "bare_batch_s": bare, "one_thread_s": one_thread,
+        "controlled_s": controlled, "bare_batch_s": bare, "bare_zero_torque_s": bare_zero,
+        "one_thread_s": one_thread,
         "us_per_run_step": {"controlled": controlled / run_steps * 1e6, "bare": bare / run_steps * 1e6},
         "overhead_ratio": controlled / bare, "thread_speedup": one_thread / controlled,
         "recovered": int(result.recovered.sum()),
@@ -127,7 +139,8 @@ def format_fleet_report(r: dict) -> str:
         f"{r['timestep_s'] * 1e3:g} ms, control {r['control_rate_hz']:g} Hz, {r['threads']} threads",
         f"  controlled fleet          {r['controlled_s']:.2f} s  ({u['controlled']:.2f} us per run-step; "
         f"{r['recovered']} of {r['runs']} recovered)",
-        f"  bare batched mj_step      {r['bare_batch_s']:.2f} s  ({u['bare']:.2f} us per run-step)",
+        f"  bare batched mj_step      {r['bare_batch_s']:.2f} s  ({u['bare']:.2f} us per run-step; the same torques "
+        f"replayed; with zero torque {r['bare_zero_torque_s']:.2f} s)",
         f"  overhead ratio            {r['overhead_ratio']:.3f}x  (target <= {TARGET_FLEET_OVERHEAD})",
         f"  on one thread             {r['one_thread_s']:.2f} s  ({r['thread_speedup']:.2f}x speed-up with "
         f"{r['threads']} threads)",

@@ -60,24 +60,56 @@ class Elementwise:
 
 
 class OnePerRun:
-    """A batched law from any controller: ``make_controller()`` builds one instance per run (controllers may
+    """A batched law from any controller: ``make_controller(run)`` builds run ``run``'s instance (controllers may
     keep state), each called with its run's state as lists of floats, as in the control callback; only the
     runs still going are called."""
 
     every_run = False
 
-    def __init__(self, make_controller: Callable[[], object], name: str):
+    def __init__(self, make_controller: Callable[[int], object], name: str):
         self.make_controller, self.name = make_controller, name
         self.controllers: list = []
 
     def reset(self, n: int) -> None:
-        self.controllers = [self.make_controller() for _ in range(n)]
+        self.controllers = [self.make_controller(run) for run in range(n)]
         for c in self.controllers:
             c.reset()
 
     def __call__(self, t: float, qpos: np.ndarray, qvel: np.ndarray, runs: np.ndarray) -> np.ndarray:
         return np.array([self.controllers[r](t, q.tolist(), v.tolist()) for r, q, v in zip(runs, qpos, qvel)],
                         dtype=float).reshape(len(runs), -1)
+
+
+def stack(values: Sequence, where: str = "controller"):
+    """One object standing for ``values``, one object per run, all of one kind: the parts equal in every run are
+    kept as they are, numbers that differ become (n,) arrays (so an elementwise law built n times with different
+    gains or nominal models runs as one law over the fleet's runs, in run order), and anything else that differs
+    is refused with a ParamError naming it."""
+    first = values[0]
+    if all(v is first for v in values):
+        return first
+    if isinstance(first, (bool, str, type(None))):
+        if all(v == first for v in values):
+            return first
+    elif isinstance(first, (int, float)) and all(isinstance(v, (int, float)) for v in values):
+        numbers = np.array(values, float)
+        return first if (numbers == numbers[0]).all() else numbers
+    elif isinstance(first, np.ndarray):
+        if all(np.array_equal(v, first) for v in values):
+            return first
+    elif isinstance(first, (tuple, list)) and len({len(v) for v in values}) == 1:
+        items = [stack(list(column), f"{where}[{k}]") for k, column in enumerate(zip(*values))]
+        if all(a is b for a, b in zip(items, first)):
+            return first
+        return type(first)(*items) if hasattr(first, "_fields") else type(first)(items)
+    elif hasattr(first, "__dict__") and all(type(v) is type(first) for v in values):
+        stacked = object.__new__(type(first))
+        for key, value in vars(first).items():
+            object.__setattr__(stacked, key, stack([vars(v)[key] for v in values], f"{where}.{key}"))
+        return stacked
+    elif callable(first) and all(v == first for v in values):
+        return first
+    raise ParamError(f"{where} differs between the runs ({first!r}, ...): only numbers may vary run by run")
 
 
 def limit_torques(limits, tau: np.ndarray, speed: np.ndarray) -> np.ndarray:
@@ -160,8 +192,9 @@ class FleetResult:
     never does; ``diverged``, ``divergence_time_s`` (NaN if it did not, or if only MuJoCo's warnings say so) and
     ``divergence_reason`` ("" or why: the tilt limit, a non-finite state, MuJoCo warnings, as the single path
     says); tilts [deg], applied torques [N m], wheel speeds [rad/s]; ``qpos``/``qvel`` the final states (of a
-    diverged run: where it stopped). With ``record``, ``trajectory_qpos`` (N, ticks + 1, nq),
-    ``trajectory_qvel`` and ``trajectory_ctrl`` (N, ticks, nu: the torques applied over each tick).
+    diverged run: where it stopped). With ``record`` (True, or some of "qpos", "qvel", "ctrl"),
+    ``trajectory_qpos`` (N, ticks + 1, nq), ``trajectory_qvel`` and ``trajectory_ctrl`` (N, ticks, nu: the torques
+    applied over each tick; zero after a run stopped).
     """
 
     t_end: float
@@ -209,25 +242,41 @@ class Fleet:
         n: the number of runs.
         controller: a controller name (default the robot's first) or a :class:`cubli_mj.Controller` object (a
             new instance is needed per run for stateful ones: pass ``make_controller``, a function returning one).
-        params, overrides: as for :func:`cubli_mj.make`; every run shares them.
+        params, overrides: as for :func:`cubli_mj.make`; every run's MuJoCo model is built from them (vary it run
+            by run with :meth:`per_run`).
+        controller_params: one parameter set per run for its controller (gains, its nominal model): a
+            plant-model mismatch run by run. An elementwise law is built once per run and the n laws run as one
+            (:func:`stack`).
         nthread: MuJoCo's threads (0: one per CPU).
     """
 
     def __init__(self, robot: str, n: int, *, controller=None, make_controller: Callable | None = None,
-                 params: Params | None = None, overrides: Sequence[str] = (), nthread: int = 0):
+                 params: Params | None = None, overrides: Sequence[str] = (),
+                 controller_params: Sequence[Params] | None = None, nthread: int = 0):
         if not (isinstance(n, int) and n >= 1):
             raise ParamError(f"fleet size {n!r}: must be a whole number of runs >= 1")
         self.sim = make(robot, controller=controller if make_controller is None else make_controller(),
                         params=params, overrides=overrides)
         self.robot, self.params, self.model, self.n = self.sim.robot, self.sim.params, self.sim.model, n
         spec_controller = self.sim.controller
-        if make_controller is not None:
-            self.law = OnePerRun(make_controller, self.sim.controller_name)
+        name = self.sim.controller_name
+        if controller_params is not None:
+            if make_controller is not None or not (isinstance(controller, str) or controller is None):
+                raise ParamError("controller_params: give the controller by name (each run's is built from its "
+                                 "own parameters)")
+            if len(controller_params) != n:
+                raise ParamError(f"controller_params: {len(controller_params)} parameter sets for a fleet of {n}")
+            if getattr(spec_controller, "elementwise", False):
+                laws = [self.robot.make_controller(name, p) for p in controller_params]
+                self.law = Elementwise(stack(laws, f"controller {name}"))
+            else:
+                self.law = OnePerRun(lambda run: self.robot.make_controller(name, controller_params[run]), name)
+        elif make_controller is not None:
+            self.law = OnePerRun(lambda run: make_controller(), name)
         elif getattr(spec_controller, "elementwise", False):
             self.law = Elementwise(spec_controller)
         elif isinstance(controller, str) or controller is None:
-            name = self.sim.controller_name
-            self.law = OnePerRun(lambda: self.robot.make_controller(name, self.params), name)
+            self.law = OnePerRun(lambda run: self.robot.make_controller(name, self.params), name)
         else:
             raise ParamError(f"controller {type(controller).__name__}: a fleet needs one instance per run unless "
                              "the law is elementwise; pass make_controller=<a function returning a new one>")
@@ -272,7 +321,7 @@ class Fleet:
         return batched if len(batched.offset_run) or batched.pushes else None
 
     def run(self, duration: float | None = None, *, tilt_deg=None, states=None, seed: int = 0,
-            disturbances=None, record: bool = False) -> FleetResult:
+            disturbances=None, record: bool | Sequence[str] = False) -> FleetResult:
         """Run every member for ``duration`` s (default the robot's) from ``states`` = (qpos (n, nq), qvel (n, nv))
         or at rest from ``tilt_deg`` (scalar or (n,)), with ``disturbances`` (None, one
         :class:`cubli_mj.disturbances.Disturbances` for all, or one per run: pushes and motor offsets); see
@@ -317,17 +366,22 @@ class Fleet:
         reason = np.full(n, "", dtype=object)
         limit = self.params.simulation.divergence_tilt_deg
         final_tilt = tilt0.copy()
-        traj_q = np.empty((n, ticks + 1, m.nq)) if record else None
-        traj_v = np.empty((n, ticks + 1, m.nv)) if record else None
-        traj_u = np.zeros((n, ticks, m.nu)) if record else None
+        kept = {"qpos", "qvel", "ctrl"} if record is True else set(record or ())
+        if kept - {"qpos", "qvel", "ctrl"}:
+            raise ParamError(f"record {sorted(kept)}: True, or some of qpos, qvel, ctrl")
+        traj_q = np.empty((n, ticks + 1, m.nq)) if "qpos" in kept else None
+        traj_v = np.empty((n, ticks + 1, m.nv)) if "qvel" in kept else None
+        traj_u = np.zeros((n, ticks, m.nu)) if "ctrl" in kept else None
         active = everyone = np.arange(n)
         wall0 = time.perf_counter()
         with np.errstate(invalid="ignore", over="ignore"):  # the frozen rows of runs that blew up
             for k in range(ticks + 1):
                 rows = slice(None) if len(active) == n else active  # a view, not a copy, while all run
                 q, v = qpos[rows], qvel[rows]
-                if record:
-                    traj_q[active, k], traj_v[active, k] = q, v
+                if traj_q is not None:
+                    traj_q[active, k] = q
+                if traj_v is not None:
+                    traj_v[active, k] = v
                 tilt = self._tilts_deg(q)
                 final_tilt[active] = tilt
                 max_tilt[active] = np.maximum(max_tilt[active], tilt)
@@ -339,15 +393,17 @@ class Fleet:
                     diverged[stopped], t_div[stopped] = True, k * period
                     reason[stopped] = np.where(finite[fell], f"tilt exceeded the divergence limit ({limit:g} deg)",
                                                "non-finite state")
-                    if record:  # a stopped run's rows repeat where it stopped
-                        for r in stopped:
-                            traj_q[r, k:], traj_v[r, k:] = qpos[r], qvel[r]
+                    for r in stopped:  # a stopped run's rows repeat where it stopped
+                        if traj_q is not None:
+                            traj_q[r, k:] = qpos[r]
+                        if traj_v is not None:
+                            traj_v[r, k:] = qvel[r]
                     active = active[~fell]
                     rows = active
                     q, v = qpos[rows], qvel[rows]
                 if k == ticks or len(active) == 0:
                     break
-                t = k * period
+                t = float(clock[active[0]])  # MuJoCo's accumulated time, as the single path's d.time (not k * period)
                 if self.law.every_run:
                     tau = self.law(t, qpos, qvel, everyone)[rows]
                 else:
@@ -356,7 +412,7 @@ class Fleet:
                     shocks.add_motor_offsets(t, tau, active)
                 tau = limit_torques(self.limits, tau, speed_of(rows, v))
                 ctrl[rows] = tau
-                if record:
+                if traj_u is not None:
                     traj_u[active, k] = tau
                 max_tau[rows] = np.maximum(max_tau[rows], np.abs(tau).max(axis=1))
                 if qfrc is not None:  # held over the tick (the single path evaluates them at every RK4 stage)

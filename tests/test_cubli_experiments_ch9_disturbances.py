@@ -96,3 +96,20 @@ def test_threshold_sweep(tmp_path):
             assert failing["max_applied_torque_Nm"] == pytest.approx(ch9.TORQUE_LIMIT_NM), label
     verdicts = [c["verdict"] for c in summary["claims"]]
     assert verdicts == ["differs", "differs", "agrees"]  # 0.2 N m is below both controllers' falls
+
+
+def test_the_fleets_recoveries_are_the_single_runs():
+    """The threshold sweep runs on the fleet engine; its per-run record (peak and final tilt, fall time, settling,
+    torques, wheel speeds) equals recovery() of the single runs, a recovering and a falling one: the states bit for
+    bit, the times to rounding (the fleet counts ticks, the single path accumulates MuJoCo's time)."""
+    cases = [(ch9.THESIS_GAINS, 0.3), (ch9.EXACT_GAINS, 0.6)]
+    together = ch9.fleet_recoveries("linear", cases)
+    for (gains, torque), record in zip(cases, together):
+        single = ch9.recovery(ch9.motor_disturbance_run("linear", gains, torque))
+        assert record.keys() == single.keys()
+        for key, value in single.items():
+            if key.endswith("_s") and value is not None:
+                assert record[key] == pytest.approx(value, abs=1e-9), key
+            else:
+                assert record[key] == value, key
+    assert [r["recovered"] for r in together] == [True, False]

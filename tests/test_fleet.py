@@ -100,23 +100,32 @@ def test_threads_do_not_change_the_numbers():
     assert np.array_equal(one.qpos, two.qpos) and np.array_equal(one.diverged, two.diverged)
 
 
+class UserPD:
+    """A user's controller, not written elementwise (too weak to hold the Cubli up: it falls, in both paths)."""
+
+    def reset(self):
+        pass
+
+    def __call__(self, t, qpos, qvel):
+        return [-(-2.0 * qpos[1 + k] - 0.3 * qvel[k]) - 0.001 * qvel[3 + k] for k in range(3)]
+
+
 def test_a_users_controller_in_a_fleet():
-    """Any controller runs one instance per run (make_controller); an object alone is refused unless elementwise,
-    since a stateful law cannot be shared between runs."""
-    params = cubli_mj.load_params("cubli")
-    spec = get_robot("cubli")
+    """Any controller runs one instance per run (make_controller), equal to the single path; an object alone is
+    refused unless elementwise, since a stateful law cannot be shared between runs."""
     made = []
 
     def make_controller():
-        made.append(spec.make_controller("backstepping", params))
+        made.append(UserPD())
         return made[-1]
 
-    result = Fleet("cubli", 2, make_controller=make_controller, params=params).run(1.0, tilt_deg=[10.0, 5.0])
+    result = Fleet("cubli", 2, make_controller=make_controller).run(1.0, tilt_deg=[10.0, 5.0], record=True)
     assert len(made) == 3  # one to build the fleet, one per run
-    single = cubli_mj.make("cubli", controller="backstepping").run(1.0, tilt_deg=5.0)
-    assert np.abs(result.qpos[1] - single["qpos"][-1]).max() < 1e-9
+    single = cubli_mj.make("cubli", controller=UserPD()).run(1.0, tilt_deg=5.0)
+    assert single.summary["diverged"] and result.diverged[1]
+    assert np.array_equal(result.trajectory_qpos[1, :len(single["qpos"])], single["qpos"])
     with pytest.raises(ParamError, match="make_controller"):
-        Fleet("cubli", 2, controller=spec.make_controller("backstepping", params))
+        Fleet("cubli", 2, controller=UserPD())
 
 
 def test_per_run_model_values_against_the_nominal_controller():
@@ -176,3 +185,26 @@ def test_a_sensor_offset_is_refused_in_a_fleet():
 
     with pytest.raises(ParamError, match="sensor offset"):
         Fleet("cubli", 2).run(0.1, disturbances=Disturbances(sensor=SensorOffset((0.01, 0.0, 0.0))))
+
+
+@pytest.mark.parametrize("controller", ["nonlinear", "linear"])
+def test_each_runs_controller_from_its_own_parameters(controller):
+    """controller_params: run i's law is built from its own parameter set (here the thesis's and the exact gains,
+    and a nominal model 10 % heavier than the plant) while every run's MuJoCo model is the nominal one; the n
+    elementwise laws run as one (stack) and each run equals Sim.run with its own law, bit for bit."""
+    from cubli_mj.fleet import stack
+
+    base = cubli_mj.load_params("cubli")
+    changes = [{"controller.gain_model": "thesis"}, {"controller.gain_model": "exact"}, {"structure.mass": 0.44}]
+    own = [base.with_overrides(c) for c in changes]
+    fleet = Fleet("cubli", 3, controller=controller, controller_params=own, nthread=2)
+    assert isinstance(fleet.law, Elementwise)
+    result = fleet.run(2.0, tilt_deg=8.0, record=True)
+    for k in range(3):
+        law = fleet.robot.make_controller(controller, own[k])
+        single = cubli_mj.make("cubli", controller=law, params=base).run(2.0, tilt_deg=8.0)
+        assert np.array_equal(result.trajectory_qpos[k], single["qpos"])
+    assert len({float(x) for x in result.qpos[:, 4]}) == 3  # the three laws differ
+    with pytest.raises(ParamError, match="reference"):  # a law's structure cannot vary, only its numbers
+        stack([fleet.robot.make_controller(controller, base.with_overrides(r))
+               for r in ({"controller.reference": "q_u"}, {"controller.reference": "sine_yaw"})])

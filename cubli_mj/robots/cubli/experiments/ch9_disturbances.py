@@ -14,8 +14,9 @@ where it changes the answer.
   names ("the reaction wheels angular displacements and velocities are also being feed-backed").
 * ``bobrow-9.4-linear-vs-nonlinear`` (Fig. 69): 0.2 N m for 0.2 s added to motors 1 and 2 at 1 s, the linear
   regulator (6.22) (``linear``, the firmware's ``linear_regulator``) against the nonlinear one (``nonlinear``).
-* ``bobrow-9.4-threshold-sweep``: the torque of that disturbance swept and bisected, per controller and gain
-  model, for the critical value beyond which the Cubli no longer recovers.
+* ``bobrow-9.4-threshold-sweep``: the torque of that disturbance swept and narrowed down (on the fleet engine:
+  each grid and each narrowing round is one fleet of runs), per controller and gain model, for the critical
+  value beyond which the Cubli no longer recovers.
 """
 
 from __future__ import annotations
@@ -62,7 +63,8 @@ SMALL_TORQUE_NM = 0.02
 #: inside the 5 s (details: fall_time_s)
 RECOVERY_TIME_S = 5.0
 SWEEP_TORQUES_NM = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.2)
-BISECTIONS = 6
+#: the threshold's k-section: 2 rounds of 7 torques narrow a grid step of 0.1 N m to 1.6 mN m
+SECTION_ROUNDS, SECTION_POINTS = 2, 7
 
 
 
@@ -490,34 +492,64 @@ def net_stiffness(params) -> float:
     return make_gains(params, "velocity").kp * plant.I_tilt / plant.gravity_stiffness - 1.0
 
 
-def sweep_grid(controller, gains, grid=SWEEP_TORQUES_NM) -> list:
-    """[(torque, :func:`recovery`)] for each torque [N m] of ``grid`` (0.2 s on motors 1 and 2)."""
-    return [(T, recovery(motor_disturbance_run(controller, gains, T))) for T in grid]
+def fleet_recoveries(controller, runs: list) -> list[dict]:
+    """:func:`recovery` of :func:`motor_disturbance_run` for each (gains, torque [N m]) of ``runs``, the runs
+    stepped together on the fleet engine (``cubli_mj/fleet.py``: each run's law from its own gains, the fleet
+    reproducing the single runs bit for bit, tests/test_fleet.py), from their states recorded at the control
+    ticks (the single path's samples at 1 kHz)."""
+    from cubli_mj.fleet import Fleet
+
+    d = MOTOR_DISTURBANCE
+    fleet = Fleet("cubli", len(runs), controller=controller, params=_params(runs[0][0]),
+                  controller_params=[_params(gains) for gains, _ in runs])
+    shocks = [Disturbances(motor_offsets=(MotorOffset((T, T, 0.0), d["t_start_s"], d["duration_s"]),))
+              for _, T in runs]
+    result = fleet.run(d["t_start_s"] + RECOVERY_TIME_S, tilt_deg=0.0, disturbances=shocks,
+                       record=("qpos", "qvel"))
+    period = fleet.steps_per_tick * fleet.model.opt.timestep
+    t = np.arange(result.trajectory_qpos.shape[1]) * period
+    t0, t_check = d["t_start_s"], d["t_start_s"] + RECOVERY_TIME_S
+    out = []
+    for k in range(len(runs)):
+        fell = bool(result.diverged[k])
+        samples = int(round(result.divergence_time_s[k] / period)) + 1 if fell else len(t)  # as the single path
+        tilt = quaternion_tilt_deg(result.trajectory_qpos[k, :samples])
+        after = t[:samples] >= t0
+        out.append({
+            "peak_tilt_deg": float(tilt.max()), "tilt_at_check_deg": float(tilt[-1]),
+            "recovered": not fell and t[samples - 1] >= t_check - 1e-9, "fell": fell,
+            "fall_time_s": float(result.divergence_time_s[k] - t0) if fell else None,
+            "settled_after_s": None if fell else settling_time(t[:samples][after] - t0, tilt[after]),
+            "max_applied_torque_Nm": float(result.max_abs_torque_Nm[k]),
+            "max_wheel_speed_rad_s": float(np.abs(result.trajectory_qvel[k, :samples, 3:]).max())})
+    return out
 
 
-def bisect_critical(controller, gains, grid: list):
-    """The torque [N m] at which :func:`recovery` turns false, bisected ``BISECTIONS`` times inside the grid's
-    first bracket: (critical, bracket width, the failing run at the bracket's top); None without a failure on the
-    grid."""
-    def survives(r):
-        return r["recovered"]
-
-    bad = [T for T, r in grid if not survives(r)]
-    if not bad:
-        return None
-    hi = min(bad)
-    lo = max([T for T, r in grid if T < hi], default=0.0)
-    failing = None
-    for _ in range(BISECTIONS):
-        mid = 0.5 * (lo + hi)
-        run = motor_disturbance_run(controller, gains, mid)
-        if survives(recovery(run)):
-            lo = mid
-        else:
-            hi, failing = mid, run
-    if failing is None:
-        failing = motor_disturbance_run(controller, gains, hi)
-    return 0.5 * (lo + hi), hi - lo, failing
+def critical_torques(controller, gain_models: dict) -> dict:
+    """Per gain model (name -> overrides): the grid ``SWEEP_TORQUES_NM`` [(torque, :func:`recovery`)] and the
+    torque [N m] at which recovery turns false, as (critical, bracket width, the smallest failing torque found),
+    None without a failure on the grid. The grid's first bracket is narrowed by ``SECTION_ROUNDS`` rounds of
+    ``SECTION_POINTS`` torques (each round divides it by SECTION_POINTS + 1; two rounds of seven give the
+    resolution of six bisections), the first failure of a round bounding the next; every gain model's grid, and
+    then each round, is one fleet."""
+    names, grid = list(gain_models), list(SWEEP_TORQUES_NM)
+    outcomes = iter(fleet_recoveries(controller, [(gain_models[g], T) for g in names for T in grid]))
+    grids = {g: [(T, next(outcomes)) for T in grid] for g in names}
+    brackets = {}
+    for g in names:
+        bad = [T for T, r in grids[g] if not r["recovered"]]
+        if bad:
+            brackets[g] = (max([T for T, _ in grids[g] if T < min(bad)], default=0.0), min(bad))
+    for _ in range(SECTION_ROUNDS if brackets else 0):
+        inside = {g: list(np.linspace(lo, hi, SECTION_POINTS + 2)[1:-1]) for g, (lo, hi) in brackets.items()}
+        outcomes = iter(fleet_recoveries(controller, [(gain_models[g], T) for g in inside for T in inside[g]]))
+        for g, torques in inside.items():
+            failing = [T for T in torques if not next(outcomes)["recovered"]]
+            hi = min(failing) if failing else brackets[g][1]
+            brackets[g] = (max([T for T in torques if T < hi], default=brackets[g][0]), hi)
+    return {g: {"grid": grids[g], "found": None if g not in brackets else
+                (0.5 * (brackets[g][0] + brackets[g][1]), brackets[g][1] - brackets[g][0], brackets[g][1])}
+            for g in names}
 
 
 def threshold_sweep() -> ex.Outcome:
@@ -525,11 +557,14 @@ def threshold_sweep() -> ex.Outcome:
     T0 = MOTOR_DISTURBANCE["torque_Nm"]
     top = max(SWEEP_TORQUES_NM)
     sweeps, logged = {}, []
-    for gm, g in (("thesis", THESIS_GAINS), ("exact", EXACT_GAINS)):
+    gain_models = {"thesis": THESIS_GAINS, "exact": EXACT_GAINS}
+    found = {c: critical_torques(c, gain_models) for c in ("linear", "nonlinear")}
+    for gm, g in gain_models.items():
         for c in ("linear", "nonlinear"):
-            grid = sweep_grid(c, g)
-            found = bisect_critical(c, g, grid)
-            crit, width, failing = found if found is not None else (None, None, None)
+            grid = found[c][gm]["grid"]
+            crit, width, top = found[c][gm]["found"] or (None, None, None)
+            # the failing run at the bracket's top, on the single path for its log
+            failing = None if top is None else motor_disturbance_run(c, g, top)
             sweeps[(c, gm)] = {"grid": grid, "critical_Nm": crit, "bracket_Nm": width,
                                "monotone": all(a["recovered"] >= b["recovered"] for (_, a), (_, b) in
                                                zip(grid, grid[1:])),
