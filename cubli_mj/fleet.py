@@ -112,6 +112,17 @@ def stack(values: Sequence, where: str = "controller"):
     raise ParamError(f"{where} differs between the runs ({first!r}, ...): only numbers may vary run by run")
 
 
+@dataclass(frozen=True)
+class _RunLimits:
+    """Motor limits that differ run by run: (n, 1) columns, broadcast over the motors."""
+
+    torque_limit: np.ndarray
+    no_load_speed: np.ndarray
+
+    def of(self, rows) -> "_RunLimits":
+        return _RunLimits(self.torque_limit[rows], self.no_load_speed[rows])
+
+
 def limit_torques(limits, tau: np.ndarray, speed: np.ndarray) -> np.ndarray:
     """:meth:`cubli_mj.simulation.MotorLimits.apply` for every run at once: |tau| <= torque_limit, and in the
     direction that accelerates a wheel the torque falls linearly to zero at the no-load speed."""
@@ -247,12 +258,16 @@ class Fleet:
         controller_params: one parameter set per run for its controller (gains, its nominal model): a
             plant-model mismatch run by run. An elementwise law is built once per run and the n laws run as one
             (:func:`stack`).
+        plant_params: one parameter set per run for its plant: run i steps the MuJoCo model built from it (any
+            parameter of the robot's model: masses, inertias, centre of mass, friction) behind its motor limits,
+            while the controller keeps ``params`` (or ``controller_params``).
         nthread: MuJoCo's threads (0: one per CPU).
     """
 
     def __init__(self, robot: str, n: int, *, controller=None, make_controller: Callable | None = None,
                  params: Params | None = None, overrides: Sequence[str] = (),
-                 controller_params: Sequence[Params] | None = None, nthread: int = 0):
+                 controller_params: Sequence[Params] | None = None, plant_params: Sequence[Params] | None = None,
+                 nthread: int = 0):
         if not (isinstance(n, int) and n >= 1):
             raise ParamError(f"fleet size {n!r}: must be a whole number of runs >= 1")
         self.sim = make(robot, controller=controller if make_controller is None else make_controller(),
@@ -285,13 +300,41 @@ class Fleet:
         self.tilt_rad = self.robot.tilt_function(self.params)
         self.batch = mujoco.batch.Batch(self.model, n, nthread, True)
         self._varied = False
+        if plant_params is not None:
+            self._set_plants(plant_params)
         self.steps_per_tick = round(1.0 / (self.params.controller.rate_hz * self.model.opt.timestep))
+
+    _run_limits = None
+
+    def _set_plants(self, plant_params: Sequence[Params]) -> None:
+        """Run i on the MuJoCo model built from ``plant_params[i]`` behind that plant's motor limits (compiled once
+        per distinct parameter set; ``Batch.set_models``)."""
+        if len(plant_params) != self.n:
+            raise ParamError(f"plant_params: {len(plant_params)} parameter sets for a fleet of {self.n}")
+        if self.passive is not None:
+            raise ParamError(f"plant_params: the {self.robot.name}'s passive forces (parameters "
+                             f"{self.params.source}) are evaluated from one parameter set; vary the plant with "
+                             "per_run instead")
+        built: dict[int, mujoco.MjModel] = {}
+        models = [built.setdefault(id(p), self.robot.build_model(p)) for p in plant_params]
+        layout = (self.model.nq, self.model.nv, self.model.nu, self.model.nbody)
+        for p, m in zip(plant_params, models):
+            if (m.nq, m.nv, m.nu, m.nbody) != layout:
+                raise ParamError(f"plant_params ({p.source}): its model's layout differs from the fleet's "
+                                 "(another variant of the robot?); every run's model must have the same joints")
+        self._plant_models = models  # kept alive while the batch runs on them
+        self.batch.set_models(models)
+        limits = [self.robot.motor_limits(p) for p in plant_params]
+        self._run_limits = _RunLimits(np.array([[lim.torque_limit] for lim in limits]),
+                                      np.array([[lim.no_load_speed] for lim in limits]))
 
     def per_run(self, field: str) -> np.ndarray:
         """The live (n, ...) per-run values of the MuJoCo model field ``field`` (e.g. ``"body_mass"``,
         ``"body_inertia"``, ``"body_ipos"``, ``"dof_frictionloss"``, ``"actuator_ctrlrange"``), to perturb the
         plant run by run; the controllers keep the nominal model of ``params`` (a plant-model mismatch). Fields
         that MuJoCo derives constants from are followed by ``mj_setConst`` at the next :meth:`run`."""
+        if self._run_limits is not None:
+            raise ParamError("per_run: this fleet runs a model per run (plant_params); vary those parameters instead")
         self._varied = True
         return self.batch.expand(field)
 
@@ -410,7 +453,8 @@ class Fleet:
                     tau = self.law(t, q, v, active)
                 if shocks is not None:
                     shocks.add_motor_offsets(t, tau, active)
-                tau = limit_torques(self.limits, tau, speed_of(rows, v))
+                tau = limit_torques(self.limits if self._run_limits is None else self._run_limits.of(rows), tau,
+                                    speed_of(rows, v))
                 ctrl[rows] = tau
                 if traj_u is not None:
                     traj_u[active, k] = tau

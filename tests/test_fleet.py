@@ -208,3 +208,21 @@ def test_each_runs_controller_from_its_own_parameters(controller):
     with pytest.raises(ParamError, match="reference"):  # a law's structure cannot vary, only its numbers
         stack([fleet.robot.make_controller(controller, base.with_overrides(r))
                for r in ({"controller.reference": "q_u"}, {"controller.reference": "sine_yaw"})])
+
+
+def test_each_run_on_its_own_plant():
+    """plant_params: run i steps the MuJoCo model built from its own parameters (a heavier structure, a centre of
+    mass off the diagonal, weaker motors) under the nominal controller; each equals Sim.run of that plant with the
+    nominal law, bit for bit, and the weaker motors' limit binds."""
+    base = cubli_mj.load_params("cubli")
+    changes = [{"structure.mass": 0.44}, {"structure.com_offset": [0.003, -0.002, 0.0]}, {"motor.torque_limit": 0.2}]
+    plants = [base.with_overrides(c) for c in changes]
+    fleet = Fleet("cubli", 3, plant_params=plants, nthread=2)
+    result = fleet.run(2.0, tilt_deg=12.0, record=True)
+    for k, plant in enumerate(plants):
+        law = fleet.robot.make_controller("nonlinear", base)
+        single = cubli_mj.make("cubli", controller=law, params=plant).run(2.0, tilt_deg=12.0)
+        assert np.array_equal(result.trajectory_qpos[k, :len(single["qpos"])], single["qpos"])
+    assert result.max_abs_torque_Nm[2] == pytest.approx(0.2) and result.max_abs_torque_Nm[0] > 0.25
+    with pytest.raises(ParamError, match="plant_params"):
+        fleet.per_run("body_mass")
