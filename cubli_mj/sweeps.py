@@ -11,12 +11,24 @@ A sweep file (TOML; examples in ``models/sweeps/``)::
     chunk = 256                   # runs stepped together (memory is flat in the number of runs)
     overrides = ["friction.enabled=false"]   # --set strings, on every run
 
-    [axes]                        # each axis: values = [...], or from/to/steps (a grid), or uniform = [lo, hi]
+    [axes]                        # each axis: values = [...], or from/to/steps (a grid), or a random draw:
+                                  # uniform = [lo, hi] or normal = [mean, std]
     tilt_deg = {from = 0.0, to = 40.0, steps = 21}      # the robot's tilt (its tilt_meaning), at rest
     direction_deg = {from = 0.0, to = 330.0, steps = 12}  # the tilt turned about the vertical [deg]
     wheel_speed_rad_s = {values = [0.0, 200.0]}         # every wheel's initial rate (robots with wheel states)
+    push_Nm = {values = [0.1, 0.3]}                     # a torque push (timing and axis: [sweep] push)
+    motor_offset_Nm = {values = [0.2, 0.4]}             # a motor-torque offset ([sweep] motor_offset)
+    "plant.structure.mass" = {uniform = [-10, 10], percent = true}     # the plant's parameter, run by run
+    "controller.controller.kp" = {values = [40.0, 60.0]}               # the controller's parameter (gains or
+                                                                       # its nominal model), run by run
 
-The runs are every combination of the grid axes, each with ``samples`` draws of the uniform axes (drawn from
+A ``plant.SECTION.KEY`` axis changes that parameter of the MuJoCo model (and the motor limits) a run steps,
+while the controller keeps the nominal parameters: a plant-model mismatch; ``controller.SECTION.KEY`` changes
+what the controller is built from (its gains, its nominal model) while the plant stays nominal. A vector
+parameter's component is ``KEY[i]`` (e.g. ``"plant.structure.com_offset[0]"``). With ``percent = true`` the
+axis's values are percent changes of the nominal value (the table keeps the percent).
+
+The runs are every combination of the grid axes, each with ``samples`` draws of the random axes (drawn from
 ``seed`` in a fixed order): the same file gives the same table whatever the threads or the chunk size.
 
 Each chunk is one call of :func:`run_chunk` (a pure function of the robot, the sweep, the parameters, the
@@ -55,13 +67,26 @@ SWEEP_KEYS = {
     "samples": (int, 0, "a whole number >= 0"),
     "chunk": (int, 256, "a whole number >= 1"),
     "overrides": (list, [], "a list of section.key=value strings"),
+    "push": (dict, {}, "a table {t_start_s, duration_s, axis = [x, y, z]}"),
+    "motor_offset": (dict, {}, "a table {t_start_s, duration_s, motors = [w1, w2, ...]}"),
 }
+#: the disturbance axes' settings in [sweep] and their defaults: a push about the world x axis at 1 s for 0.1 s,
+#: and Bobrow §9.4's motor disturbance (motors 1 and 2 at 1 s for 0.2 s)
+DISTURBANCE_DEFAULTS = {"push": {"t_start_s": 1.0, "duration_s": 0.1, "axis": [1.0, 0.0, 0.0]},
+                        "motor_offset": {"t_start_s": 1.0, "duration_s": 0.2, "motors": [1.0, 1.0, 0.0]}}
 #: the axes a sweep may vary: unit and meaning
 AXES = {
     "tilt_deg": "the initial tilt [deg] (the robot's tilt_meaning), at rest",
     "direction_deg": "the initial tilt turned about the vertical [deg]",
     "wheel_speed_rad_s": "every wheel's initial rate relative to the body [rad/s]",
+    "push_Nm": "the size [N m] of a torque push on the robot's body ([sweep] push: when, how long, about what)",
+    "motor_offset_Nm": "the size [N m] of a torque added to the motors' requests ([sweep] motor_offset)",
+    "plant.SECTION.KEY": "a parameter of the plant the run steps (the controller keeps the nominal one)",
+    "controller.SECTION.KEY": "a parameter the run's controller is built from (gains, its nominal model)",
 }
+#: the forms of an [axes] entry (a grid, or a random draw), and the modifier of parameter axes
+AXIS_FORMS = {"values": {"values"}, "range": {"from", "to", "steps"}, "uniform": {"uniform"}, "normal": {"normal"}}
+PARAMETER_TARGETS = ("plant", "controller")
 #: the per-run metrics of the table (after the axes)
 METRICS = ("recovered", "diverged", "divergence_time_s", "settling_time_s", "initial_tilt_deg", "max_tilt_deg",
            "final_tilt_deg", "max_abs_torque_Nm", "max_abs_wheel_speed_rad_s")
@@ -80,7 +105,14 @@ class SweepSpec:
     chunk: int
     overrides: tuple[str, ...]
     grid: dict[str, np.ndarray]
-    uniform: dict[str, tuple[float, float]]
+    random: dict[str, tuple[str, float, float]]  # axis -> ("uniform", lo, hi) or ("normal", mean, std)
+    percent: frozenset = frozenset()  # the parameter axes given in percent of the nominal value
+    push: Mapping = field(default_factory=dict)
+    motor_offset: Mapping = field(default_factory=dict)
+
+    @property
+    def axes(self) -> list[str]:
+        return [*self.grid, *self.random]
 
     @property
     def runs(self) -> int:
@@ -96,31 +128,86 @@ def _number(value, where: str, kind=float):
 
 
 def _axis(name: str, spec, where: str):
-    """('grid', values) or ('uniform', (lo, hi)) of one [axes] entry."""
+    """('grid', values) or ('random', (kind, a, b)) of one [axes] entry, and whether it is in percent."""
     if not isinstance(spec, Mapping):
-        raise ParamError(f"{where}: expected a table such as {{values = [...]}}, {{from = 0, to = 40, steps = 21}} "
-                         "or {uniform = [lo, hi]}")
-    forms = {"values": {"values"}, "range": {"from", "to", "steps"}, "uniform": {"uniform"}}
-    form = next((f for f, keys in forms.items() if set(spec) == keys), None)
+        raise ParamError(f"{where}: expected a table such as {{values = [...]}}, {{from = 0, to = 40, steps = 21}}, "
+                         "{uniform = [lo, hi]} or {normal = [mean, std]}")
+    percent = spec.get("percent", False)
+    if not isinstance(percent, bool):
+        raise ParamError(f"{where}.percent = {percent!r}: must be true or false")
+    if percent and not name.startswith(tuple(f"{t}." for t in PARAMETER_TARGETS)):
+        raise ParamError(f"{where}.percent: only parameter axes (plant.*, controller.*) take percent")
+    keys = set(spec) - {"percent"}
+    form = next((f for f, wanted in AXIS_FORMS.items() if keys == wanted), None)
     if form is None:
-        raise ParamError(f"{where} has keys {sorted(spec)}: give exactly one of values, from/to/steps or uniform")
+        raise ParamError(f"{where} has keys {sorted(spec)}: give exactly one of values, from/to/steps, uniform or "
+                         "normal (and, on a parameter axis, percent)")
     if form == "values":
         values = spec["values"]
         if not isinstance(values, list) or not values:
             raise ParamError(f"{where}.values: must be a non-empty list of numbers")
-        return "grid", np.array([_number(v, f"{where}.values") for v in values])
+        return "grid", np.array([_number(v, f"{where}.values") for v in values]), percent
     if form == "range":
         steps = _number(spec["steps"], f"{where}.steps", int)
         if steps < 1:
             raise ParamError(f"{where}.steps = {steps}: must be >= 1")
-        return "grid", np.linspace(_number(spec["from"], f"{where}.from"), _number(spec["to"], f"{where}.to"), steps)
-    bounds = spec["uniform"]
-    if not isinstance(bounds, list) or len(bounds) != 2:
-        raise ParamError(f"{where}.uniform: must be [lo, hi]")
-    lo, hi = (_number(b, f"{where}.uniform") for b in bounds)
-    if not lo < hi:
-        raise ParamError(f"{where}.uniform = {bounds}: needs lo < hi")
-    return "uniform", (lo, hi)
+        return ("grid", np.linspace(_number(spec["from"], f"{where}.from"), _number(spec["to"], f"{where}.to"), steps),
+                percent)
+    pair = spec[form]
+    if not isinstance(pair, list) or len(pair) != 2:
+        raise ParamError(f"{where}.{form}: must be " + ("[lo, hi]" if form == "uniform" else "[mean, std]"))
+    a, b = (_number(x, f"{where}.{form}") for x in pair)
+    if form == "uniform" and not a < b:
+        raise ParamError(f"{where}.uniform = {pair}: needs lo < hi")
+    if form == "normal" and not b > 0:
+        raise ParamError(f"{where}.normal = {pair}: needs std > 0")
+    return "random", (form, a, b), percent
+
+
+def _leaves(axes: Mapping, prefix: str = ""):
+    """(name, entry) of every [axes] entry, nested tables flattened: ``[axes.plant.structure] mass = {...}`` and
+    ``"plant.structure.mass" = {...}`` name the same axis."""
+    for key, value in axes.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping) and value and not (set(value) & set().union(*AXIS_FORMS.values())):
+            yield from _leaves(value, name + ".")
+        else:
+            yield name, value
+
+
+def parameter_axis(name: str) -> tuple[str, str, str, int | None] | None:
+    """(target, section, key, component or None) of a ``plant.SECTION.KEY[i]`` or ``controller.SECTION.KEY[i]``
+    axis name; None for any other name."""
+    target, _, rest = name.partition(".")
+    if target not in PARAMETER_TARGETS or rest.count(".") != 1:
+        return None
+    section, key = rest.split(".")
+    index = None
+    if key.endswith("]") and "[" in key:
+        key, _, number = key[:-1].partition("[")
+        if not number.isdigit():
+            return None
+        index = int(number)
+    return target, section, key, index
+
+
+def _disturbance_setting(kind: str, value, where: str) -> dict:
+    """[sweep] push / motor_offset: the defaults updated by the table given, validated."""
+    defaults = DISTURBANCE_DEFAULTS[kind]
+    if not isinstance(value, Mapping) or set(value) - set(defaults):
+        raise ParamError(f"{where}: must be a table with keys among {', '.join(defaults)}")
+    merged = {**defaults, **value}
+    t_start = _number(merged["t_start_s"], f"{where}.t_start_s")
+    duration = _number(merged["duration_s"], f"{where}.duration_s")
+    if t_start < 0 or duration <= 0:
+        raise ParamError(f"{where}: needs t_start_s >= 0 and duration_s > 0")
+    vector_key = "axis" if kind == "push" else "motors"
+    vector = merged[vector_key]
+    if not isinstance(vector, list) or not vector or (kind == "push" and len(vector) != 3):
+        raise ParamError(f"{where}.{vector_key}: must be a list of " + ("three numbers" if kind == "push" else
+                                                                        "one weight per motor"))
+    return {"t_start_s": t_start, "duration_s": duration,
+            vector_key: [_number(x, f"{where}.{vector_key}") for x in vector]}
 
 
 def load_spec(source: str | Path | Mapping) -> SweepSpec:
@@ -161,6 +248,8 @@ def load_spec(source: str | Path | Mapping) -> SweepSpec:
             if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
                 raise ParamError(f"{here} = {value!r}: must be {what}")
             values[key] = tuple(value)
+        elif kind is dict:
+            values[key] = value
         else:
             number = _number(value, here, kind)
             if (key == "duration_s" and not number > 0) or (kind is int and number < (1 if key == "chunk" else 0)):
@@ -169,30 +258,39 @@ def load_spec(source: str | Path | Mapping) -> SweepSpec:
     axes = raw.get("axes", {})
     if not axes:
         raise ParamError(f"{where}: no [axes]; give at least one of {', '.join(AXES)}")
-    grid, uniform = {}, {}
-    for name, spec in axes.items():
-        if name not in AXES:
-            raise ParamError(f"{where}: unknown axis {name!r} in [axes]; allowed: {', '.join(AXES)}")
-        form, value = _axis(name, spec, f"{where}: [axes] {name}")
-        (grid if form == "grid" else uniform)[name] = value
-    if uniform and values["samples"] < 1:
-        raise ParamError(f"{where}: uniform axes ({', '.join(uniform)}) need [sweep] samples >= 1")
-    if values["samples"] and not uniform:
-        raise ParamError(f"{where}: [sweep] samples = {values['samples']} but no axis is uniform")
+    grid, random, percent = {}, {}, set()
+    for name, entry in _leaves(axes):
+        if name not in AXES and parameter_axis(name) is None:
+            raise ParamError(f"{where}: unknown axis {name!r} in [axes]; allowed: {', '.join(AXES)} (KEY[i] for a "
+                             "vector's component)")
+        form, value, in_percent = _axis(name, entry, f"{where}: [axes] {name}")
+        (grid if form == "grid" else random)[name] = value
+        if in_percent:
+            percent.add(name)
+    if random and values["samples"] < 1:
+        raise ParamError(f"{where}: random axes ({', '.join(random)}) need [sweep] samples >= 1")
+    if values["samples"] and not random:
+        raise ParamError(f"{where}: [sweep] samples = {values['samples']} but no axis is random")
+    disturbances = {}
+    for kind, axis in (("push", "push_Nm"), ("motor_offset", "motor_offset_Nm")):
+        if values[kind] and axis not in grid and axis not in random:
+            raise ParamError(f"{where}: [sweep] {kind} is set but no {axis} axis gives its size")
+        disturbances[kind] = _disturbance_setting(kind, values[kind], f"{where}: [sweep] {kind}")
     return SweepSpec(where, text, values["controller"], values["duration_s"], values["seed"], values["samples"],
-                     values["chunk"], values["overrides"], grid, uniform)
+                     values["chunk"], values["overrides"], grid, random, frozenset(percent), disturbances["push"],
+                     disturbances["motor_offset"])
 
 
 def run_inputs(spec: SweepSpec) -> dict[str, np.ndarray]:
     """Every run's axis values, ``{axis: (runs,)}``: the grid's combinations (the first axis slowest), each with
-    ``samples`` uniform draws from ``seed``."""
+    ``samples`` draws of the random axes from ``seed``."""
     names = list(spec.grid)
     points = list(itertools.product(*spec.grid.values())) or [()]
     draws = max(1, spec.samples)
     inputs = {name: np.repeat([p[k] for p in points], draws).astype(float) for k, name in enumerate(names)}
     rng = np.random.default_rng(spec.seed)
-    for name, (lo, hi) in spec.uniform.items():
-        inputs[name] = rng.uniform(lo, hi, len(points) * draws)
+    for name, (kind, a, b) in spec.random.items():
+        inputs[name] = getattr(rng, kind)(a, b, len(points) * draws)
     return inputs
 
 
@@ -240,11 +338,42 @@ class SweepResult:
             worst_labels = worst(out / "worst_runs.rrd")
             written.append("worst_runs.rrd")
         summary = {"robot": self.robot, "controller": self.controller, "runs": self.runs,
-                   "recovered": int(self.columns["recovered"].sum()), "files": written + ["summary.json"],
+                   "recovered": int(self.columns["recovered"].sum()), "robustness": self.robustness(),
+                   "files": written + ["summary.json"],
                    **({"worst_runs": worst_labels} if worst_labels is not None else {}), **self.metadata}
         with atomic_path(out / "summary.json") as tmp:
             tmp.write_text(json.dumps(summary, indent=2) + "\n")
         return written + ["summary.json"]
+
+    def axes(self) -> list[str]:
+        """The table's axis columns (those before the metrics)."""
+        names = list(self.columns)
+        return names[:names.index(METRICS[0])]
+
+    def robustness(self, bins: int = 5) -> dict:
+        """Per axis: the runs in each part of its range (a grid axis: each value; a random one: ``bins``
+        quantile bins), with the fraction recovered, the fraction diverged and the median settling time."""
+        c = self.columns
+        table = {}
+        for axis in self.axes():
+            x = np.asarray(c[axis], float)
+            distinct = np.unique(x)
+            if len(distinct) <= max(bins, 12):
+                parts = [(float(v), float(v), x == v) for v in distinct]
+            else:
+                edges = np.quantile(x, np.linspace(0.0, 1.0, bins + 1))
+                parts = [(float(lo), float(hi), (x >= lo) & ((x < hi) if k < bins - 1 else (x <= hi)))
+                         for k, (lo, hi) in enumerate(zip(edges[:-1], edges[1:]))]
+            rows = []
+            for lo, hi, inside in parts:
+                settled = c["settling_time_s"][inside]
+                settled = settled[np.isfinite(settled)]
+                rows.append({"from": lo, "to": hi, "runs": int(inside.sum()),
+                             "recovered_fraction": float(np.mean(c["recovered"][inside])),
+                             "diverged_fraction": float(np.mean(c["diverged"][inside])),
+                             "median_settling_time_s": float(np.median(settled)) if len(settled) else None})
+            table[axis] = rows
+        return table
 
     def figures(self) -> dict:
         """The region of attraction (recovered over the grid's tilt and direction, or over the tilt alone) and
@@ -280,6 +409,33 @@ class SweepResult:
         ax.set_ylabel("runs")
         ax.set_title(f"settling times of the {len(settled)} runs that settled")
         figures["settling_times"] = fig
+        fig = Figure(figsize=(9.0, 5.5), layout="constrained")
+        for k, (metric, label) in enumerate((("max_tilt_deg", "peak tilt [deg]"),
+                                             ("settling_time_s", "settling time [s] (settled runs)"),
+                                             ("max_abs_torque_Nm", "peak motor torque [N m]"),
+                                             ("max_abs_wheel_speed_rad_s", "peak wheel speed [rad/s]"))):
+            ax = fig.add_subplot(2, 2, k + 1)
+            values = np.sort(c[metric][np.isfinite(c[metric])])
+            ax.step(values, np.arange(1, len(values) + 1) / max(1, len(c[metric])), where="post")
+            ax.set_xlabel(label)
+            ax.set_ylabel("fraction of runs")
+            ax.grid(alpha=0.3)
+        fig.suptitle(f"{self.robot} / {self.controller}: distributions of the metrics over {self.runs} runs")
+        figures["metric_distributions"] = fig
+        varied = [axis for axis in self.axes() if axis not in ("tilt_deg", "direction_deg")]
+        if varied:
+            fig = Figure(figsize=(7.0, 2.6 * len(varied)), layout="constrained")
+            for k, (axis, rows) in enumerate((a, self.robustness()[a]) for a in varied):
+                ax = fig.add_subplot(len(varied), 1, k + 1)
+                middle = [0.5 * (r["from"] + r["to"]) for r in rows]
+                ax.plot(middle, [r["recovered_fraction"] for r in rows], "o-", label="recovered")
+                ax.plot(middle, [r["diverged_fraction"] for r in rows], "x--", label="diverged")
+                ax.set_xlabel(axis)
+                ax.set_ylim(-0.05, 1.05)
+                ax.set_ylabel("fraction")
+                ax.legend(fontsize="small")
+            fig.suptitle(f"{self.robot} / {self.controller}: robustness over each varied axis")
+            figures["robustness"] = fig
         return figures
 
 
@@ -322,6 +478,76 @@ def starts(fleet, spec: SweepSpec, inputs: Mapping[str, np.ndarray]) -> tuple[np
     return qpos, qvel
 
 
+def _nominal(params, spec: SweepSpec, name: str, section: str, key: str, index: int | None):
+    """The nominal value of a parameter axis (the whole vector for a component), checked to be a number."""
+    values = params.as_dict()
+    if section not in values or key not in values[section]:
+        raise ParamError(f"{spec.source}: [axes] {name}: the {params.robot} has no parameter {section}.{key}")
+    value = values[section][key]
+    if index is not None:
+        if not isinstance(value, (list, tuple)) or not index < len(value):
+            raise ParamError(f"{spec.source}: [axes] {name}: {section}.{key} has no component {index}")
+        return list(value)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParamError(f"{spec.source}: [axes] {name}: {section}.{key} = {value!r} is not a number to vary")
+    return value
+
+
+def per_run_setup(params, spec: SweepSpec, inputs: Mapping[str, np.ndarray]) -> dict:
+    """What the runs whose axis values are ``inputs`` change besides their start, for :class:`cubli_mj.fleet.Fleet`
+    and :meth:`cubli_mj.fleet.Fleet.run`: ``plant_params`` and ``controller_params`` (one parameter set per run,
+    or None when no axis varies that side; runs with the same values share one) and ``disturbances`` (one per
+    run, or None)."""
+    from cubli_mj.disturbances import Disturbances, MotorOffset, Push
+
+    count = len(next(iter(inputs.values())))
+    changes: dict[str, list[dict]] = {target: [{} for _ in range(count)] for target in PARAMETER_TARGETS}
+    varied = set()
+    for name in spec.axes:
+        parsed = parameter_axis(name)
+        if parsed is None:
+            continue
+        target, section, key, index = parsed
+        varied.add(target)
+        nominal = _nominal(params, spec, name, section, key, index)
+        base = nominal if index is None else nominal[index]
+        for k, v in enumerate(np.asarray(inputs[name], float).tolist()):
+            value = base * (1.0 + v / 100.0) if name in spec.percent else v
+            if index is None:
+                changes[target][k][f"{section}.{key}"] = value
+            else:
+                vector = changes[target][k].setdefault(f"{section}.{key}", list(nominal))
+                vector[index] = value
+    setup: dict[str, Any] = {"plant_params": None, "controller_params": None, "disturbances": None}
+    for target in varied:
+        made: dict = {}
+        per_run = []
+        for change in changes[target]:
+            signature = json.dumps(change, sort_keys=True)
+            if signature not in made:
+                try:
+                    made[signature] = params.with_overrides(change)
+                except ParamError as exc:
+                    raise ParamError(f"{spec.source}: [axes] {target} parameter: {exc}") from None
+            per_run.append(made[signature])
+        setup[f"{target}_params"] = per_run
+    if "push_Nm" in inputs or "motor_offset_Nm" in inputs:
+        shocks = []
+        for k in range(count):
+            pushes, offsets = (), ()
+            if "push_Nm" in inputs:
+                axis = np.asarray(spec.push["axis"], float)
+                torque = float(inputs["push_Nm"][k]) * axis / np.linalg.norm(axis)
+                pushes = (Push(spec.push["t_start_s"], spec.push["duration_s"], torque=tuple(torque.tolist())),)
+            if "motor_offset_Nm" in inputs:
+                size = float(inputs["motor_offset_Nm"][k])
+                offsets = (MotorOffset(tuple(w * size for w in spec.motor_offset["motors"]),
+                                       spec.motor_offset["t_start_s"], spec.motor_offset["duration_s"]),)
+            shocks.append(Disturbances(pushes=pushes, motor_offsets=offsets))
+        setup["disturbances"] = shocks
+    return setup
+
+
 def worst_runs(result: "SweepResult", count: int) -> list[int]:
     """The rows of the ``count`` worst runs: those that diverged, earliest first, then the largest peak tilts."""
     c = result.columns
@@ -332,18 +558,26 @@ def worst_runs(result: "SweepResult", count: int) -> list[int]:
 
 
 def log_worst(result: "SweepResult", fleet, spec: SweepSpec, path: Path, count: int) -> list[str]:
-    """Re-simulate the ``count`` worst runs on the single path (``Sim.run``) and write them into one rerun
-    recording at ``path``, each under its own entity root; returns their labels."""
+    """Re-simulate the ``count`` worst runs on the single path (``Sim.run``, each with its own plant, controller
+    and disturbances) and write them into one rerun recording at ``path``, each under its own entity root;
+    returns their labels."""
     from cubli_mj.rerun_log import LoggedRun, write_runs_rrd
+    from cubli_mj.sim import make
 
     rows = worst_runs(result, count)
-    inputs = {name: result.columns[name][rows] for name in (*spec.grid, *spec.uniform)}
+    inputs = {name: result.columns[name][rows] for name in spec.axes}
     qpos, qvel = starts(fleet, spec, inputs)
+    setup = per_run_setup(fleet.params, spec, inputs)
+    name = fleet.sim.controller_name
     logged = []
     for k, row in enumerate(rows):
-        label = f"run {row}: " + ", ".join(f"{name} {inputs[name][k]:.4g}" for name in inputs)
-        run = fleet.sim.run(spec.duration_s, state=(qpos[k], qvel[k]))
-        logged.append(LoggedRun(label, fleet.sim.model, run.trajectory, run.panels()))
+        label = f"run {row}: " + ", ".join(f"{axis} {inputs[axis][k]:.4g}" for axis in inputs)
+        own = setup["controller_params"]
+        sim = make(fleet.robot.name, params=(setup["plant_params"] or [fleet.params] * len(rows))[k],
+                   controller=name if own is None else fleet.robot.make_controller(name, own[k]))
+        run = sim.run(spec.duration_s, state=(qpos[k], qvel[k]),
+                      disturbances=None if setup["disturbances"] is None else setup["disturbances"][k])
+        logged.append(LoggedRun(label, sim.model, run.trajectory, run.panels()))
     write_runs_rrd(path, logged, f"{result.robot} / {result.controller}: the {len(rows)} worst runs of the sweep")
     return [run.label for run in logged]
 
@@ -362,11 +596,15 @@ def run_chunk(robot: str, spec: SweepSpec, params: Mapping | None, inputs: Mappi
         ``{column: (k,)}``: the axes (as given), the :data:`METRICS`, then ``final_wheel_speed_<i>_rad_s``.
     """
     from cubli_mj.fleet import Fleet
+    from cubli_mj.robots import get_robot
+    from cubli_mj.sim import resolve_params
 
     size = len(next(iter(inputs.values())))
-    fleet = Fleet(robot, size, controller=spec.controller, params=params, overrides=spec.overrides,
-                  nthread=threads)
-    result = fleet.run(spec.duration_s, states=starts(fleet, spec, inputs))
+    nominal = resolve_params(get_robot(robot), params, spec.overrides)
+    setup = per_run_setup(nominal, spec, inputs)
+    fleet = Fleet(robot, size, controller=spec.controller, params=nominal, nthread=threads,
+                  controller_params=setup["controller_params"], plant_params=setup["plant_params"])
+    result = fleet.run(spec.duration_s, states=starts(fleet, spec, inputs), disturbances=setup["disturbances"])
     columns = {name: np.asarray(values, float) for name, values in inputs.items()}
     columns.update({name: np.asarray(getattr(result, name)) for name in METRICS})
     for k, column in enumerate(np.asarray(result.final_wheel_speed_rad_s).T):
@@ -512,6 +750,11 @@ def sweep(robot: str, spec: str | Path | Mapping | SweepSpec, *, params=None, th
     # wheel states) before anything runs, names the controller, and re-simulates the worst runs
     local = Fleet(robot, 1, controller=spec.controller, params=portable, overrides=spec.overrides, nthread=1)
     starts(local, spec, _slice(inputs, 0, 1))
+    first = per_run_setup(local.params, spec, _slice(inputs, 0, 1))  # the parameter and disturbance axes too
+    if first["disturbances"] is not None:
+        from cubli_mj.fleet import FleetDisturbances
+
+        FleetDisturbances(local.model, first["disturbances"], local.robot.main_body)
     bounds = [(start, min(spec.chunk, n - start)) for start in range(0, n, spec.chunk)]
     parts: list = [None] * len(bounds)
     bar = None

@@ -63,9 +63,9 @@ def test_a_sweep_is_the_fleet_and_the_single_runs(tmp_path):
     qpos = sim.robot.turn_about_vertical(qpos, quat.from_axis_angle((0.0, 0.0, 1.0), np.pi / 2))
     single = sim.run(3.0, state=(qpos, qvel)).summary
     assert c["final_tilt_deg"][1] == pytest.approx(single["final_tilt_deg"], abs=1e-9)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["region_of_attraction.png", "results.csv",
-                                                          "results.parquet", "settling_times.png", "summary.json",
-                                                          "worst_runs.rrd"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["metric_distributions.png", "region_of_attraction.png",
+                                                          "results.csv", "results.parquet", "settling_times.png",
+                                                          "summary.json", "worst_runs.rrd"]
     table = pq.read_table(tmp_path / "results.parquet")
     assert table.num_rows == 6 and "final_wheel_speed_3_rad_s" in table.column_names
     meta = {k.decode(): json.loads(v) for k, v in table.schema.metadata.items()}
@@ -88,7 +88,7 @@ def test_the_cli_and_the_shipped_sweep_files(tmp_path, capsys):
     bad.write_text("[axes]\ntilt = {values = [1.0]}\n")
     assert main(["sweep", "cubli", str(bad), "--out", str(tmp_path / "x")]) == 2
     assert "unknown axis 'tilt'" in capsys.readouterr().err and not (tmp_path / "x").exists()
-    for name in ("cubli-region-of-attraction", "pendulum6dof-recovery", "kugle-start-angles"):
+    for name in ("cubli-region-of-attraction", "cubli-robustness", "pendulum6dof-recovery", "kugle-start-angles"):
         assert load_spec(model_file(f"sweeps/{name}.toml")).runs > 10
     small = tmp_path / "small.toml"
     small.write_text('[sweep]\nduration_s = 0.5\n[axes]\ntilt_deg = {values = [3.0, 6.0]}\n'
