@@ -203,9 +203,9 @@ class FleetResult:
     never does; ``diverged``, ``divergence_time_s`` (NaN if it did not, or if only MuJoCo's warnings say so) and
     ``divergence_reason`` ("" or why: the tilt limit, a non-finite state, MuJoCo warnings, as the single path
     says); tilts [deg], applied torques [N m], wheel speeds [rad/s]; ``qpos``/``qvel`` the final states (of a
-    diverged run: where it stopped). With ``record`` (True, or some of "qpos", "qvel", "ctrl"),
-    ``trajectory_qpos`` (N, ticks + 1, nq), ``trajectory_qvel`` and ``trajectory_ctrl`` (N, ticks, nu: the torques
-    applied over each tick; zero after a run stopped).
+    diverged run: where it stopped). With ``record`` (True, or some of "qpos", "qvel", "ctrl", "tilt"),
+    ``trajectory_qpos`` (N, ticks + 1, nq), ``trajectory_qvel``, ``trajectory_ctrl`` (N, ticks, nu: the torques
+    applied over each tick; zero after a run stopped) and ``trajectory_tilt_deg`` (N, ticks + 1).
     """
 
     t_end: float
@@ -226,6 +226,7 @@ class FleetResult:
     trajectory_qpos: np.ndarray | None = None
     trajectory_qvel: np.ndarray | None = None
     trajectory_ctrl: np.ndarray | None = None
+    trajectory_tilt_deg: np.ndarray | None = None
 
     @property
     def recovered(self) -> np.ndarray:
@@ -261,18 +262,27 @@ class Fleet:
         plant_params: one parameter set per run for its plant: run i steps the MuJoCo model built from it (any
             parameter of the robot's model: masses, inertias, centre of mass, friction) behind its motor limits,
             while the controller keeps ``params`` (or ``controller_params``).
+        estimator: as for :func:`cubli_mj.make`: the controllers act on estimates from each run's simulated
+            sensors (an estimator with a fleet form: the Cubli's ``complementary``).
         nthread: MuJoCo's threads (0: one per CPU).
     """
 
     def __init__(self, robot: str, n: int, *, controller=None, make_controller: Callable | None = None,
                  params: Params | None = None, overrides: Sequence[str] = (),
                  controller_params: Sequence[Params] | None = None, plant_params: Sequence[Params] | None = None,
-                 nthread: int = 0):
+                 estimator: str | None = None, nthread: int = 0):
         if not (isinstance(n, int) and n >= 1):
             raise ParamError(f"fleet size {n!r}: must be a whole number of runs >= 1")
         self.sim = make(robot, controller=controller if make_controller is None else make_controller(),
-                        params=params, overrides=overrides)
+                        estimator=estimator, params=params, overrides=overrides)
         self.robot, self.params, self.model, self.n = self.sim.robot, self.sim.params, self.sim.model, n
+        self.estimating = estimator not in (None, "none")
+        if self.estimating:
+            from cubli_mj.fleet_estimation import FleetEstimation
+
+            if FleetEstimation.batched_form(self.sim) is None:
+                raise ParamError(f"estimator {estimator!r}: the {robot}'s has no form for a fleet (the Cubli's "
+                                 "complementary has); run it on the single path (cubli_mj.make)")
         spec_controller = self.sim.controller
         name = self.sim.controller_name
         if controller_params is not None:
@@ -316,7 +326,8 @@ class Fleet:
                              f"{self.params.source}) are evaluated from one parameter set; vary the plant with "
                              "per_run instead")
         built: dict[int, mujoco.MjModel] = {}
-        models = [built.setdefault(id(p), self.robot.build_model(p)) for p in plant_params]
+        models = [built.setdefault(id(p), self.robot.build_model(p, with_sensors=self.estimating))
+                  for p in plant_params]
         layout = (self.model.nq, self.model.nv, self.model.nu, self.model.nbody)
         for p, m in zip(plant_params, models):
             if (m.nq, m.nv, m.nu, m.nbody) != layout:
@@ -363,12 +374,13 @@ class Fleet:
         batched = FleetDisturbances(self.model, per_run, self.robot.main_body)
         return batched if len(batched.offset_run) or batched.pushes else None
 
-    def run(self, duration: float | None = None, *, tilt_deg=None, states=None, seed: int = 0,
+    def run(self, duration: float | None = None, *, tilt_deg=None, states=None, seed: int = 0, seeds=None,
             disturbances=None, record: bool | Sequence[str] = False) -> FleetResult:
         """Run every member for ``duration`` s (default the robot's) from ``states`` = (qpos (n, nq), qvel (n, nv))
         or at rest from ``tilt_deg`` (scalar or (n,)), with ``disturbances`` (None, one
         :class:`cubli_mj.disturbances.Disturbances` for all, or one per run: pushes and motor offsets); see
-        :class:`FleetResult`."""
+        :class:`FleetResult`. With an estimator, run r's sensor noise is drawn from ``seeds[r]`` (default ``seed +
+        r``) as a single run's with that seed."""
         import time
 
         duration = self.robot.default_duration_s if duration is None else duration
@@ -391,8 +403,17 @@ class Fleet:
         qpos[:], qvel[:] = qpos0, qvel0
         ctrl[:] = 0.0
         wheel_speed = _wheel_speed_of(m)
-        stage = mujoco.mjtStage.mjSTAGE_NONE if wheel_speed is not None else mujoco.mjtStage.mjSTAGE_VEL
+        # with an estimator, the sensors must be current after each step (cubli_mj/fleet_estimation.py)
+        stage = mujoco.mjtStage.mjSTAGE_NONE if wheel_speed is not None and not self.estimating else \
+            mujoco.mjtStage.mjSTAGE_VEL
         b.forward(stage=mujoco.mjtStage.mjSTAGE_VEL)
+        estimation = commanded = None
+        if self.estimating:
+            from cubli_mj.fleet_estimation import FleetEstimation
+
+            estimation = FleetEstimation(self.sim, n, seed + np.arange(n) if seeds is None else seeds)
+            estimation.start(b, qpos0)
+            commanded = np.zeros((n, m.nu))
         speeds = b.bind("actuator_velocity")  # with stage VEL, current after every step
 
         def speed_of(runs, v):
@@ -409,12 +430,13 @@ class Fleet:
         reason = np.full(n, "", dtype=object)
         limit = self.params.simulation.divergence_tilt_deg
         final_tilt = tilt0.copy()
-        kept = {"qpos", "qvel", "ctrl"} if record is True else set(record or ())
-        if kept - {"qpos", "qvel", "ctrl"}:
-            raise ParamError(f"record {sorted(kept)}: True, or some of qpos, qvel, ctrl")
+        kept = {"qpos", "qvel", "ctrl", "tilt"} if record is True else set(record or ())
+        if kept - {"qpos", "qvel", "ctrl", "tilt"}:
+            raise ParamError(f"record {sorted(kept)}: True, or some of qpos, qvel, ctrl, tilt")
         traj_q = np.empty((n, ticks + 1, m.nq)) if "qpos" in kept else None
         traj_v = np.empty((n, ticks + 1, m.nv)) if "qvel" in kept else None
         traj_u = np.zeros((n, ticks, m.nu)) if "ctrl" in kept else None
+        traj_tilt = np.empty((n, ticks + 1)) if "tilt" in kept else None
         active = everyone = np.arange(n)
         wall0 = time.perf_counter()
         with np.errstate(invalid="ignore", over="ignore"):  # the frozen rows of runs that blew up
@@ -426,6 +448,8 @@ class Fleet:
                 if traj_v is not None:
                     traj_v[active, k] = v
                 tilt = self._tilts_deg(q)
+                if traj_tilt is not None:
+                    traj_tilt[active, k] = tilt
                 final_tilt[active] = tilt
                 max_tilt[active] = np.maximum(max_tilt[active], tilt)
                 last_outside[active] = np.where(tilt > band[active], k, last_outside[active])
@@ -441,16 +465,30 @@ class Fleet:
                             traj_q[r, k:] = qpos[r]
                         if traj_v is not None:
                             traj_v[r, k:] = qvel[r]
+                        if traj_tilt is not None:
+                            traj_tilt[r, k:] = final_tilt[r]
                     active = active[~fell]
                     rows = active
                     q, v = qpos[rows], qvel[rows]
                 if k == ticks or len(active) == 0:
                     break
                 t = float(clock[active[0]])  # MuJoCo's accumulated time, as the single path's d.time (not k * period)
+                seen_q, seen_v = q, v
+                if estimation is not None:  # what the controller acts on: the estimate, not the true state
+                    seen_q, seen_v = estimation.estimate(t, b, active, commanded[active])
                 if self.law.every_run:
-                    tau = self.law(t, qpos, qvel, everyone)[rows]
+                    if estimation is not None:
+                        every_q, every_v = qpos.copy(), qvel.copy()
+                        every_q[active], every_v[active] = seen_q, seen_v
+                        tau = self.law(t, every_q, every_v, everyone)[rows]
+                    else:
+                        tau = self.law(t, qpos, qvel, everyone)[rows]
                 else:
-                    tau = self.law(t, q, v, active)
+                    tau = self.law(t, seen_q, seen_v, active)
+                if estimation is not None:  # what firmware knows it commanded: the request within the torque limit
+                    most = self.limits.torque_limit if self._run_limits is None else \
+                        self._run_limits.torque_limit[active]
+                    commanded[active] = np.clip(tau, -most, most)
                 if shocks is not None:
                     shocks.add_motor_offsets(t, tau, active)
                 tau = limit_torques(self.limits if self._run_limits is None else self._run_limits.of(rows), tau,
@@ -482,7 +520,8 @@ class Fleet:
             settling_band_deg=band, settling_time_s=settle, diverged=diverged, divergence_time_s=t_div,
             divergence_reason=reason, max_abs_torque_Nm=max_tau, max_abs_wheel_speed_rad_s=max_speed,
             final_wheel_speed_rad_s=np.array(speed_of(everyone, qvel)), qpos=qpos.copy(), qvel=qvel.copy(),
-            wall_time_s=wall, trajectory_qpos=traj_q, trajectory_qvel=traj_v, trajectory_ctrl=traj_u)
+            wall_time_s=wall, trajectory_qpos=traj_q, trajectory_qvel=traj_v, trajectory_ctrl=traj_u,
+            trajectory_tilt_deg=traj_tilt)
 
     def _warned(self, diverged: np.ndarray, reason: np.ndarray) -> None:
         """Mark, as the single path does, the runs MuJoCo warned about as diverged (an unstable acceleration makes
