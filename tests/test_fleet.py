@@ -15,7 +15,7 @@ from cubli_mj.simulation import MotorLimits
 
 PAIRS = [(robot, controller) for robot in ROBOTS for controller in get_robot(robot).controllers]
 #: the shipped laws written elementwise (run by the fleet as they are); the others run one instance per run
-ELEMENTWISE = {("cubli", c) for c in ("nonlinear", "nonlinear-angle", "nonlinear-attitude", "linear")} | {
+ELEMENTWISE = {("cubli", c) for c in ("nonlinear", "nonlinear-angle", "nonlinear-attitude", "linear", "backstepping")} | {
     ("pendulum6dof", c) for c in ("lqr", "lqr-exact", "lqr-exact-wheels")}
 
 
@@ -32,7 +32,7 @@ def random_states(n: int, seed: int = 0):
 
 @pytest.mark.parametrize("robot, name, overrides", sorted(
     [(r, c, ()) for r, c in ELEMENTWISE] + [("cubli", c, ("controller.reference=min_jerk_yaw",))
-                                            for r, c in ELEMENTWISE if r == "cubli"]))
+                                            for r, c in ELEMENTWISE if r == "cubli" and c != "backstepping"]))
 def test_elementwise_laws_equal_their_scalar_form(robot, name, overrides):
     """At 1,000 random states and times the law on arrays equals the law on floats to 1e-12 (relative to the
     torque's size): the same code, so only the few array functions of cubli_mj/elementwise.py could differ."""

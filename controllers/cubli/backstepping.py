@@ -16,6 +16,9 @@ also gives w_h there), i.e. Bobrow's I_bar (4.86). T is the torque on the wheels
 The controller reads MuJoCo's Cubli layout (qpos = [q (body -> world, scalar first), theta_w], qvel = [omega
 body frame, wheel rates relative to the body]) and converts it to (g, p_wh, p_ww) itself. The model constants
 (m, Theta_0-hat, I_w) are the plant's, as in the seed ("the controller uses exactly the mass modelled").
+
+Written elementwise (``cubli_mj/elementwise.py``): only ``+ - * /`` on its inputs, so the same code runs on one
+state of plain floats in the control callback and on a fleet's arrays of states (each variable an (N,) array).
 """
 
 from __future__ import annotations
@@ -44,9 +47,10 @@ def _cross(a0, a1, a2, b0, b1, b2):
 
 
 class Backstepping:
-    """T of (47)-(48) from MuJoCo's qpos/qvel; returns three plain floats.
+    """T of (47)-(48) from MuJoCo's qpos/qvel; returns three plain floats (or three (N,) arrays for a fleet's
+    transposed states).
 
-    Written out in floats (it runs in the 1 kHz control callback): with K1..K4 expanded, the three products with
+    Written out in scalars (it runs in the 1 kHz control callback): with K1..K4 expanded, the three products with
     Theta_0-hat collect into one,
 
         T = (1 + beta gamma + delta) m x g + beta m x (g x w_h) + p_wh x w_h + gamma (p_wh - p_ww)
@@ -57,6 +61,7 @@ class Backstepping:
     """
 
     name = "backstepping"
+    elementwise = True
 
     def __init__(self, plant: CubliPlant, gains: BacksteppingGains = BacksteppingGains()):
         self.plant = plant
@@ -72,7 +77,7 @@ class Backstepping:
         pass
 
     def state(self, qpos, qvel):
-        """(g, p_wh, p_ww) from the Cubli's qpos/qvel, as tuples of floats."""
+        """(g, p_wh, p_ww) from the Cubli's qpos/qvel, as tuples of floats (or of arrays)."""
         q0, q1, q2, q3 = qpos[0], qpos[1], qpos[2], qpos[3]
         n2 = q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3
         # third row of R(q) (body -> world) = the world vertical in the body frame; g points down
@@ -86,7 +91,7 @@ class Backstepping:
         return g, p_wh, p_ww
 
     def torque(self, g, p_wh, p_ww):
-        """T of (47)-(48) on the momentum state (see the class docstring), a tuple of floats."""
+        """T of (47)-(48) on the momentum state (see the class docstring), a tuple of floats (or of arrays)."""
         a, b, c, d = self.gains.alpha, self.gains.beta, self.gains.gamma, self.gains.delta
         ti = self._theta_inv
         e0, e1, e2 = p_wh[0] - p_ww[0], p_wh[1] - p_ww[1], p_wh[2] - p_ww[2]
