@@ -22,6 +22,10 @@ Wheel sensors quantize: a speed sensor to ``resolution`` rad/s (an ADC step), an
 Timing inside the control callback: MuJoCo evaluates the gyro and joint sensors before the callback of the
 step (current values) and the accelerometer after it, so the callback sees the accelerometer of the previous
 dynamics evaluation (one physics step old, 1 ms; documented, negligible against a 119 Hz sample period).
+
+Fleets: :class:`BatchedSensors` reads N runs at once from the sensordata rows of a ``mujoco.batch.Batch`` (which,
+stepped with ``stage=mjSTAGE_VEL``, holds the same values at a tick as the callback sees:
+``cubli_mj/fleet_estimation.py``), run r bit for bit the readings of one run with its own seed.
 """
 
 from __future__ import annotations
@@ -264,3 +268,139 @@ class Sensors:
         accelerometer R^T (0, 0, g), the wheel sensors a wheel at rest, each with its errors and noise."""
         g, a = self._imu_sample(np.zeros(3), R_world_from_sensor.T @ np.array([0.0, 0.0, self.gravity]))
         return Reading(g, a, self._wheel_sample([0.0] * len(self._wheel_adr)) if self.wheels is not None else [])
+
+
+class NoiseStreams:
+    """Standard normal draws for ``n`` runs, run r's from ``numpy.random.default_rng(seeds[r])`` in the order they are
+    asked for: the numbers one run's :class:`Sensors` draws with that seed (numpy's ``Generator`` gives the same
+    stream however it is split into calls). Each run's stream is buffered ``block`` numbers ahead, so that a draw
+    for many runs is one array operation."""
+
+    def __init__(self, seeds: Sequence[int], block: int = 1024):
+        self.seeds = [int(s) for s in seeds]
+        self.block = int(block)
+        self.reset()
+
+    def reset(self) -> None:
+        """Every stream back to its seed."""
+        self._rngs = [np.random.default_rng(s) for s in self.seeds]
+        self._buffer = np.empty((len(self.seeds), self.block))
+        self._next = np.full(len(self.seeds), self.block)  # every buffer used up: filled at the first draw
+
+    def draw(self, runs: np.ndarray, count: int) -> np.ndarray:
+        """The next ``count`` draws of each run of ``runs`` (k,): (k, count)."""
+        out = np.empty((len(runs), count))
+        short = self._next[runs] + count > self.block
+        rows = runs[~short]
+        out[~short] = self._buffer[rows[:, None], self._next[rows][:, None] + np.arange(count)]
+        self._next[rows] += count
+        for i in np.flatnonzero(short):  # the rest of the buffer, fresh draws, then the buffer refilled
+            r = runs[i]
+            rest = self._buffer[r, self._next[r]:]
+            out[i, :rest.size] = rest
+            out[i, rest.size:] = self._rngs[r].standard_normal(count - rest.size)
+            self._buffer[r] = self._rngs[r].standard_normal(self.block)
+            self._next[r] = 0
+        return out
+
+
+def _rows_through(matrix: np.ndarray):
+    """``V -> [M @ v for v in V]`` for the (k, 3) rows of V with the bits of ``M @ v``: for a diagonal M the product
+    elementwise (the off-diagonal terms are exact zeros in any order of summation), else one ``M @ v`` per row (a
+    batched product sums in another order than the 3-vector one)."""
+    if not np.count_nonzero(matrix - np.diag(np.diagonal(matrix))):
+        diagonal = np.diagonal(matrix).copy()
+        return lambda rows: rows * diagonal
+    return lambda rows: np.array([matrix @ v for v in rows]).reshape(rows.shape)
+
+
+def _due_rows(next_time: np.ndarray, rate_hz: float, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`Sensors._due` for many runs: which take a new sample at their times ``t``, and their next sample times."""
+    due = ~(t + 1e-9 < next_time)
+    following = np.where(np.isfinite(next_time), np.maximum(next_time + 1.0 / rate_hz, t + 1e-9), t + 1.0 / rate_hz)
+    return due, np.where(due, following, next_time)
+
+
+class BatchedSensors:
+    """:class:`Sensors` for ``n`` runs at once (a fleet's), read from the runs' sensordata rows of a
+    ``mujoco.batch.Batch``: run r reads what one run with seed ``seeds[r]`` reads, bit for bit (its noise from its own
+    stream, :class:`NoiseStreams`; the same sample-and-hold clocks, errors and quantization, run by run).
+
+    :meth:`read` gives the held samples of the runs asked for, :meth:`static_readings` readings of the robots held
+    still, for the calibrations. Wheel angles integrated from actuator rates (the ideal Kugle's encoders) have no
+    batched form (:meth:`supports`)."""
+
+    def __init__(self, model, imu: ImuSpec, wheels: WheelSensorSpec | None, seeds: Sequence[int], gravity: float):
+        if not self.supports(wheels):
+            raise ParamError("sensors: wheel angles integrated from the actuators' rates have no batched form")
+        self.imu, self.wheels, self.gravity = imu, wheels, float(gravity)
+        self.n = len(seeds)
+        gyro, accel = int(model.sensor(GYRO).adr[0]), int(model.sensor(ACCEL).adr[0])
+        self._gyro, self._accel = slice(gyro, gyro + 3), slice(accel, accel + 3)
+        self._wheel_adr = np.array([int(model.sensor(_wheel_sensor(n, wheels)).adr[0]) for n in wheels.names]
+                                   if wheels else [], dtype=int)
+        self._Mg, self._Ma = _rows_through(imu.gyro.matrix()), _rows_through(imu.accel.matrix())
+        self._bg, self._ba = np.asarray(imu.gyro.bias, float), np.asarray(imu.accel.bias, float)
+        self.noise = NoiseStreams(seeds)
+        self.reset()
+
+    @staticmethod
+    def supports(wheels: WheelSensorSpec | None) -> bool:
+        """Whether sensors with these wheel sensors have a batched form."""
+        return wheels is None or not (wheels.source == "actuator" and wheels.measures == "angle")
+
+    def reset(self) -> None:
+        """Every run's noise back to its seed and its clocks to "sample now", as :meth:`Sensors.reset`."""
+        self.noise.reset()
+        n = self.n
+        self._next_imu, self._next_wheel = np.full(n, -math.inf), np.full(n, -math.inf)
+        self._gyro_held, self._accel_held = np.zeros((n, 3)), np.zeros((n, 3))
+        self._wheels_held = np.zeros((n, len(self._wheel_adr)))
+
+    def _imu_samples(self, runs: np.ndarray, gyro_ideal: np.ndarray, accel_ideal: np.ndarray):
+        noise = self.noise.draw(runs, 6)
+        return (self._Mg(gyro_ideal) + self._bg + self.imu.gyro.noise_std * noise[:, :3],
+                self._Ma(accel_ideal) + self._ba + self.imu.accel.noise_std * noise[:, 3:])
+
+    def _quantize(self, value: np.ndarray) -> np.ndarray:
+        """:meth:`Sensors._quantize` of every entry."""
+        w = self.wheels
+        step = w.resolution if w.measures == "speed" else 2.0 * math.pi / w.resolution
+        return step * np.copysign(np.floor(np.abs(value) / step + 0.5), value)
+
+    def _wheel_samples(self, runs: np.ndarray, ideal: np.ndarray) -> np.ndarray:
+        """:meth:`Sensors._wheel_sample` of the (k, n_wheels) ideal readings of the runs ``runs``."""
+        w = self.wheels
+        return self._quantize(ideal + (self.noise.draw(runs, ideal.shape[1]) * w.noise_std if w.noise_std else 0.0))
+
+    def read(self, runs: np.ndarray, time: np.ndarray, sensordata: np.ndarray):
+        """The sensors of the runs ``runs`` (k,) at their times ``time`` (k,) from their sensordata rows (k,
+        nsensordata): a new sample of a run whose sensor's period has passed, else its held one, as
+        :meth:`Sensors.read`. Returns (gyro (k, 3) [rad/s], accel (k, 3) [m/s^2], wheels (k, n_wheels))."""
+        due, self._next_imu[runs] = _due_rows(self._next_imu[runs], self.imu.rate_hz, time)
+        if due.any():
+            rows = sensordata[due]
+            self._gyro_held[runs[due]], self._accel_held[runs[due]] = self._imu_samples(
+                runs[due], rows[:, self._gyro], rows[:, self._accel])
+        if self.wheels is not None:
+            due, self._next_wheel[runs] = _due_rows(self._next_wheel[runs], self.wheels.rate_hz, time)
+            if due.any():
+                self._wheels_held[runs[due]] = self._wheel_samples(runs[due], sensordata[due][:, self._wheel_adr])
+        return self._gyro_held[runs], self._accel_held[runs], self._wheels_held[runs]
+
+    def static_readings(self, runs: np.ndarray, R_world_from_sensor: np.ndarray, count: int):
+        """``count`` readings of each run of ``runs`` (k,) held still at its attitude ``R_world_from_sensor[i]``
+        (k, 3, 3), drawn as ``count`` calls of :meth:`Sensors.static_reading` draw them: (gyro, accel, wheels), each
+        (k, count, 3 or n_wheels)."""
+        k, nw = len(runs), len(self._wheel_adr)
+        g = np.array([0.0, 0.0, self.gravity])
+        up = np.array([R.copy().T @ g for R in R_world_from_sensor]).reshape(k, 3)  # as Sensors.static_reading
+        wheel_noise = self.wheels is not None and self.wheels.noise_std
+        per_sample = 6 + (nw if wheel_noise else 0)
+        noise = self.noise.draw(runs, count * per_sample).reshape(k, count, per_sample)
+        gyro = (self._Mg(np.zeros((k, 3))) + self._bg)[:, None, :] + self.imu.gyro.noise_std * noise[:, :, :3]
+        accel = (self._Ma(up) + self._ba)[:, None, :] + self.imu.accel.noise_std * noise[:, :, 3:6]
+        if self.wheels is None:
+            return gyro, accel, np.zeros((k, count, 0))
+        at_rest = np.zeros((k, count, nw))
+        return gyro, accel, self._quantize(at_rest + (noise[:, :, 6:] * self.wheels.noise_std if wheel_noise else 0.0))

@@ -18,12 +18,19 @@ firmware obtains it by negating the raw readings (``LSM9DS1::read_acc``: ``ax = 
 correction below only uses the cross and dot products of the measured and the predicted directions, which
 are unchanged when both are negated, so the two conventions give the same filter.
 
-Both classes run in the 1 kHz control callback: their ``update`` works on Python floats only.
+Both classes run in the 1 kHz control callback on Python floats. Their per-period arithmetic is written
+elementwise (``cubli_mj/elementwise.py``: :func:`wheel_observer_step`, :func:`attitude_step` and the functions they
+call), so that :class:`BatchedFirmwareEstimator` runs the same code on arrays, one entry per run of a fleet, and
+reproduces N single runs bit for bit.
 """
 
 from __future__ import annotations
 
 import math
+
+import numpy as np
+
+from cubli_mj.elementwise import cos, sin, sqrt
 
 # ---- firmware constants (App. B.3.1, parameters.h; App. B.1.2-B.1.3) --------------------------------------
 F_CONTROL = 1000.0  # parameters.h line 7: controller interrupt frequency [Hz]
@@ -34,14 +41,41 @@ WHEEL_BIAS_SECONDS = 0.5  # estimator_wheel.cpp lines 20-26: n = f/2 samples of 
 GYRO_BIAS_SECONDS = 1.0  # estimator_attitude.cpp lines 33-42: the loop runs f samples (its comment says 0.5 s)
 
 
-def wheel_friction(tau_c: float, b_w: float, c_d: float, w: float) -> float:
+def _where(condition, a, b):
+    """``a`` where ``condition`` holds, else ``b``: a float's branch, or numpy's ``where`` on arrays. Both operands
+    are evaluated in either form, so a division in them keeps its divisor off zero."""
+    if isinstance(condition, (bool, np.bool_)):
+        return a if condition else b
+    return np.where(condition, a, b)
+
+
+def wheel_friction(tau_c: float, b_w: float, c_d: float, w):
     """tau_f(omega) of (4.123): sign(w) (tau_c + b_w |w| + c_d w^2), and 0 at w = 0 (as the firmware's
-    ``sign`` in ``WheelEstimator::predict``). [N m]"""
-    if w > 0.0:
-        return tau_c + b_w * w + c_d * w * w
-    if w < 0.0:
-        return -(tau_c - b_w * w + c_d * w * w)
-    return 0.0
+    ``sign`` in ``WheelEstimator::predict``). [N m]; a float takes its branch, an array the same formula with
+    numpy's ``sign`` (the same bits: b_w |w| = -(b_w w) exactly for w < 0)."""
+    if isinstance(w, float):
+        if w > 0.0:
+            return tau_c + b_w * w + c_d * w * w
+        if w < 0.0:
+            return -(tau_c - b_w * w + c_d * w * w)
+        return 0.0
+    return np.sign(w) * (tau_c + b_w * np.abs(w) + c_d * w * w)
+
+
+def wheel_predict(theta, omega, tau, I_w: float, tau_c: float, b_w: float, c_d: float, dt: float):
+    """The model step (7.7) over one period, friction (4.123) evaluated at the estimate:
+    omega_dot = (tau - tau_f(omega)) / I_w, theta += omega dt + omega_dot dt^2 / 2, omega += omega_dot dt.
+    Returns (theta, omega); elementwise."""
+    wdot = (tau - wheel_friction(tau_c, b_w, c_d, omega)) / I_w
+    return theta + omega * dt + 0.5 * wdot * dt * dt, omega + wdot * dt
+
+
+def wheel_observer_step(theta, omega, bias, tau, measured, I_w: float, tau_c: float, b_w: float, c_d: float,
+                        dt: float, l_dw: float):
+    """One period of the observer (7.8) on a hall speed: the prediction (7.7), then the discrete feedback
+    omega += l_dw dt (omega_m - bias - omega). Returns (theta_hat, omega_hat); elementwise."""
+    theta, omega = wheel_predict(theta, omega, tau, I_w, tau_c, b_w, c_d, dt)
+    return theta, omega + l_dw * dt * (measured - bias - omega)
 
 
 class WheelObserver:
@@ -136,13 +170,11 @@ class WheelObserver:
                 self.bias = self._cal_sum / self._cal_n
             return self.theta, self.omega
         dt = self.dt
-        w = self.omega
-        wdot = (float(tau) - wheel_friction(self.tau_c, self.b_w, self.c_d, w)) / self.I_w
-        theta = self.theta + w * dt + 0.5 * wdot * dt * dt
-        w = w + wdot * dt
         if self.measurement == "velocity":
-            w += self.l_dw * dt * (m - self.bias - w)
+            theta, w = wheel_observer_step(self.theta, self.omega, self.bias, float(tau), m, self.I_w, self.tau_c,
+                                           self.b_w, self.c_d, dt, self.l_dw)
         else:
+            theta, w = wheel_predict(self.theta, self.omega, float(tau), self.I_w, self.tau_c, self.b_w, self.c_d, dt)
             r = m - theta
             theta += self.l_theta * dt * r
             w += self.l_omega * dt * r
@@ -152,7 +184,7 @@ class WheelObserver:
 
 
 def _mul(a0, a1, a2, a3, b0, b1, b2, b3):
-    """Hamilton product a o b (4.34) on floats."""
+    """Hamilton product a o b (4.34); elementwise."""
     return (a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
             a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
             a0 * b2 + a2 * b0 + a3 * b1 - a1 * b3,
@@ -160,16 +192,98 @@ def _mul(a0, a1, a2, a3, b0, b1, b2, b3):
 
 
 def _exp_step(q0, q1, q2, q3, wx, wy, wz, dt):
-    """q o exp([0, w] dt / 2): rotate by the body rate w held over dt (zero-order hold, exact)."""
-    n = math.sqrt(wx * wx + wy * wy + wz * wz)
+    """q o exp([0, w] dt / 2): rotate by the body rate w held over dt (zero-order hold, exact), with
+    exp([0, w] dt / 2) = [cos h, w sin(h) / |w|], h = |w| dt / 2, by its series below h = 1e-6 (|w| -> 0). A float
+    takes its branch, an array's entries theirs (the same bits)."""
+    if isinstance(wx, float):
+        n = math.sqrt(wx * wx + wy * wy + wz * wz)
+        half = 0.5 * n * dt
+        if half < 1e-6:
+            c = 1.0 - 0.5 * half * half
+            s = 0.5 * dt * (1.0 - half * half / 6.0)
+        else:
+            c = math.cos(half)
+            s = math.sin(half) / n
+        return _mul(q0, q1, q2, q3, c, wx * s, wy * s, wz * s)
+    n = np.sqrt(wx * wx + wy * wy + wz * wz)
     half = 0.5 * n * dt
-    if half < 1e-6:
-        c = 1.0 - 0.5 * half * half
-        s = 0.5 * dt * (1.0 - half * half / 6.0)
-    else:
-        c = math.cos(half)
-        s = math.sin(half) / n
+    c, s = 1.0 - 0.5 * half * half, 0.5 * dt * (1.0 - half * half / 6.0)
+    turning = half >= 1e-6
+    if turning.any():  # libm's cos and sin (cubli_mj/elementwise.py) only where they are needed
+        c[turning], s[turning] = cos(half[turning]), sin(half[turning]) / n[turning]
     return _mul(q0, q1, q2, q3, c, wx * s, wy * s, wz * s)
+
+
+def _direction(ax, ay, az, min_accel: float):
+    """(|a| >= min_accel, a / |a| there (else a itself: any finite value, unused)). A float takes its branch, an
+    array numpy's ``where`` (the same bits)."""
+    if isinstance(ax, float):
+        an = math.sqrt(ax * ax + ay * ay + az * az)
+        if an >= min_accel:
+            return True, ax / an, ay / an, az / an
+        return False, ax, ay, az
+    an = np.sqrt(ax * ax + ay * ay + az * az)
+    measured = an >= min_accel
+    an = np.where(measured, an, 1.0)
+    return measured, ax / an, ay / an, az / an
+
+
+def _correction_gain(measured, den, l_ds: float):
+    """2 l_ds / den where the accelerometer ``measured`` and |den| > 1e-9, else 0 (no correction). A float takes its
+    branch, an array numpy's ``where`` (the same bits)."""
+    if isinstance(den, float):
+        return 2.0 * l_ds / den if measured and abs(den) > 1e-9 else 0.0
+    correcting = measured & (np.abs(den) > 1e-9)
+    return np.where(correcting, 2.0 * l_ds / np.where(correcting, den, 1.0), 0.0)
+
+
+def corrected_accel(F_a, b_a, ax, ay, az):
+    """F_a (accel - b_a), the accelerometer calibration of (7.24) (``F_a`` 3x3 and ``b_a`` 3 of floats);
+    elementwise."""
+    dx, dy, dz = ax - b_a[0], ay - b_a[1], az - b_a[2]
+    F = F_a
+    return (F[0][0] * dx + F[0][1] * dy + F[0][2] * dz,
+            F[1][0] * dx + F[1][1] * dy + F[1][2] * dz,
+            F[2][0] * dx + F[2][1] * dy + F[2][2] * dz)
+
+
+def tilt_alignment(q0, q1, q2, q3, ax, ay, az, min_accel: float):
+    """The attitude that carries the measured body 'up' ``a`` (specific force) onto world z with zero yaw: the
+    shortest rotation [1 + u.e_z, u x e_z] normalized, u = a / |a| (and pi about body x when upside down); q
+    unchanged where |a| < ``min_accel`` (no measurement). Elementwise."""
+    n = sqrt(ax * ax + ay * ay + az * az)
+    missing = n < min_accel
+    n = _where(missing, 1.0, n)
+    ux, uy, uz = ax / n, ay / n, az / n
+    w, x, y = 1.0 + uz, uy, -ux  # u x e_z = (uy, -ux, 0)
+    m = sqrt(w * w + x * x + y * y)
+    down = m < 1e-9
+    m = _where(down, 1.0, m)
+    return (_where(missing, q0, _where(down, 0.0, w / m)), _where(missing, q1, _where(down, 1.0, x / m)),
+            _where(missing, q2, _where(down, 0.0, y / m)), _where(missing, q3, 0.0))
+
+
+def attitude_step(q0, q1, q2, q3, wx, wy, wz, ax, ay, az, dt: float, l_ds: float, geometric: bool,
+                  min_accel: float):
+    """One period of the complementary filter (7.18)-(7.29) (see :class:`ComplementaryFilter`): q_hat o exp(omega_hat
+    dt / 2) with the bias-corrected rate omega_hat (7.19), then the accelerometer correction omega_corr = 2 l_ds s_e
+    (7.18) over dt from the calibrated specific force ``a`` (7.24) (``geometric``: s_e = tan(theta/2) n, else the
+    firmware's tan(theta) n; none where |a| < ``min_accel`` or its denominator is below 1e-9), renormalized.
+    Returns q_hat; elementwise."""
+    q0, q1, q2, q3 = _exp_step(q0, q1, q2, q3, wx, wy, wz, dt)
+    measured, mx, my, mz = _direction(ax, ay, az, min_accel)
+    # predicted body 'up': R(q)^T e_z
+    px = 2.0 * (q1 * q3 - q0 * q2)
+    py = 2.0 * (q2 * q3 + q0 * q1)
+    pz = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
+    cx = my * pz - mz * py
+    cy = mz * px - mx * pz
+    cz = mx * py - my * px
+    d = mx * px + my * py + mz * pz
+    k = _correction_gain(measured, 1.0 + d if geometric else d, l_ds)
+    q0, q1, q2, q3 = _exp_step(q0, q1, q2, q3, k * cx, k * cy, k * cz, dt)  # k = 0: the identity
+    n = sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+    return q0 / n, q1 / n, q2 / n, q3 / n
 
 
 class ComplementaryFilter:
@@ -251,26 +365,12 @@ class ComplementaryFilter:
         return 1.0 / (self.l_ds if self.correction == "geometric" else 2.0 * self.l_ds)
 
     def _corrected_accel(self, ax, ay, az):
-        bx, by, bz = self.b_a
-        dx, dy, dz = ax - bx, ay - by, az - bz
-        F = self.F_a
-        return (F[0][0] * dx + F[0][1] * dy + F[0][2] * dz,
-                F[1][0] * dx + F[1][1] * dy + F[1][2] * dz,
-                F[2][0] * dx + F[2][1] * dy + F[2][2] * dz)
+        return corrected_accel(self.F_a, self.b_a, ax, ay, az)
 
     def _align(self, ax, ay, az):
         """q_hat = the shortest rotation carrying the measured body 'up' onto world z (zero yaw)."""
-        n = math.sqrt(ax * ax + ay * ay + az * az)
-        if n < self.min_accel:
-            return
-        ux, uy, uz = ax / n, ay / n, az / n
-        # q = [1 + u.e_z, u x e_z] normalized; u x e_z = (uy, -ux, 0)
-        w, x, y = 1.0 + uz, uy, -ux
-        m = math.sqrt(w * w + x * x + y * y)
-        if m < 1e-9:  # upside down: rotate by pi about body x
-            self.q0, self.q1, self.q2, self.q3 = 0.0, 1.0, 0.0, 0.0
-        else:
-            self.q0, self.q1, self.q2, self.q3 = w / m, x / m, y / m, 0.0
+        self.q0, self.q1, self.q2, self.q3 = tilt_alignment(self.q0, self.q1, self.q2, self.q3, ax, ay, az,
+                                                            self.min_accel)
 
     def calibrate(self, gyro_samples, accel_samples=None) -> None:
         """Batch version of the start-up calibration: b_g = mean of ``gyro_samples`` (N x 3, at rest); with
@@ -291,7 +391,7 @@ class ComplementaryFilter:
         """One period: ``gyro`` [rad/s] and ``accel`` [m/s^2] (specific force), both body frame, 3 values.
         Returns (q_hat, omega_hat) as tuples of floats."""
         gx, gy, gz = float(gyro[0]), float(gyro[1]), float(gyro[2])
-        ax, ay, az = self._corrected_accel(float(accel[0]), float(accel[1]), float(accel[2]))
+        ax, ay, az = corrected_accel(self.F_a, self.b_a, float(accel[0]), float(accel[1]), float(accel[2]))
         if self._cal_left > 0:
             s = self._gsum
             s[0] += gx
@@ -308,27 +408,11 @@ class ComplementaryFilter:
                 if self.align_on_calibration:
                     self._align(a[0] / n, a[1] / n, a[2] / n)
             return self.q, (0.0, 0.0, 0.0)
-        dt = self.dt
         bx, by, bz = self.bias
         wx, wy, wz = gx - bx, gy - by, gz - bz
-        q0, q1, q2, q3 = _exp_step(self.q0, self.q1, self.q2, self.q3, wx, wy, wz, dt)
-        an = math.sqrt(ax * ax + ay * ay + az * az)
-        if an >= self.min_accel and self.l_ds > 0.0:
-            mx, my, mz = ax / an, ay / an, az / an
-            # predicted body 'up': R(q)^T e_z
-            px = 2.0 * (q1 * q3 - q0 * q2)
-            py = 2.0 * (q2 * q3 + q0 * q1)
-            pz = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
-            cx = my * pz - mz * py
-            cy = mz * px - mx * pz
-            cz = mx * py - my * px
-            d = mx * px + my * py + mz * pz
-            den = 1.0 + d if self.correction == "geometric" else d
-            if abs(den) > 1e-9:
-                k = 2.0 * self.l_ds / den
-                q0, q1, q2, q3 = _exp_step(q0, q1, q2, q3, k * cx, k * cy, k * cz, dt)
-        n = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
-        self.q0, self.q1, self.q2, self.q3 = q0 / n, q1 / n, q2 / n, q3 / n
+        self.q0, self.q1, self.q2, self.q3 = attitude_step(self.q0, self.q1, self.q2, self.q3, wx, wy, wz, ax, ay, az,
+                                                           self.dt, self.l_ds, self.correction == "geometric",
+                                                           self.min_accel)
         self.omega_hat = (wx, wy, wz)
         return self.q, self.omega_hat
 
@@ -345,6 +429,7 @@ class FirmwareEstimator:
     ``(t, reading, applied_torque)`` then runs one period, wheels first with the torque applied over the period
     just ended, and returns (qpos, qvel) = ([q_hat, theta_hat], [omega_hat, omega_w_hat]) as lists of floats.
     The gyro and accelerometer are read in the body frame (the IMU nominally aligned with the body axes).
+    :meth:`batched` gives the same estimator for a fleet's N runs (:class:`BatchedFirmwareEstimator`).
     """
 
     name = "complementary"
@@ -363,16 +448,92 @@ class FirmwareEstimator:
         its heading is the twist-free one."""
         n = self.calibration_samples
         readings = [held_reading() for _ in range(n)]
-        self.filter = ComplementaryFilter(self.dt, self.l_ds, calibration_samples=0, correction=self.correction,
-                                          F_a=self.F_a, b_a=self.b_a, align_on_calibration=True)
+        self.filter = self.new_filter()
         self.filter.calibrate([r.gyro for r in readings], [r.accel for r in readings])
-        self.wheels = [WheelObserver.from_plant(self.plant, self.dt, l_dw=self.l_dw) for _ in range(3)]
-        half = max(1, n // 2)
+        self.wheels = [self.new_wheel_observer() for _ in range(3)]
+        half = self.wheel_calibration_samples
         for k, observer in enumerate(self.wheels):  # the hall offsets, from the first half of the rest period
             observer.bias = sum(r.wheels[k] for r in readings[:half]) / half
 
+    @property
+    def wheel_calibration_samples(self) -> int:
+        """How many of the rest readings give the hall offsets: the first half (``WheelEstimator``)."""
+        return max(1, self.calibration_samples // 2)
+
+    def new_filter(self) -> ComplementaryFilter:
+        """The complementary filter before its start-up calibration (which aligns it on the measured tilt)."""
+        return ComplementaryFilter(self.dt, self.l_ds, calibration_samples=0, correction=self.correction,
+                                   F_a=self.F_a, b_a=self.b_a, align_on_calibration=True)
+
+    def new_wheel_observer(self) -> WheelObserver:
+        """One wheel's observer (7.8) before its hall offset is set."""
+        return WheelObserver.from_plant(self.plant, self.dt, l_dw=self.l_dw)
+
+    def batched(self, n: int) -> "BatchedFirmwareEstimator":
+        """This estimator for ``n`` runs at once (a fleet's), equal run by run to ``n`` copies of it."""
+        return BatchedFirmwareEstimator(self, n)
+
     def __call__(self, t, reading, applied_torque):
-        w = [obs.update(applied_torque[k], reading.wheels[k]) for k, obs in enumerate(self.wheels)]
-        q, omega = self.filter.update(reading.gyro, reading.accel)
-        return ([q[0], q[1], q[2], q[3], w[0][0], w[1][0], w[2][0]],
-                [omega[0], omega[1], omega[2], w[0][1], w[1][1], w[2][1]])
+        first, second, third = self.wheels
+        measured = reading.wheels
+        theta1, omega1 = first.update(applied_torque[0], measured[0])
+        theta2, omega2 = second.update(applied_torque[1], measured[1])
+        theta3, omega3 = third.update(applied_torque[2], measured[2])
+        (q0, q1, q2, q3), (wx, wy, wz) = self.filter.update(reading.gyro, reading.accel)
+        return [q0, q1, q2, q3, theta1, theta2, theta3], [wx, wy, wz, omega1, omega2, omega3]
+
+
+def _sequential_mean(x: np.ndarray) -> np.ndarray:
+    """The mean over axis 1 of ``x`` (n, samples, ...), summed sample after sample by Python's ``sum`` as the single
+    run's calibration sums its readings (numpy's pairwise sum rounds differently); shape (n, ...)."""
+    count = x.shape[1]
+    rows = np.moveaxis(x, 1, -1).reshape(-1, count).tolist()
+    return np.array([sum(row) for row in rows]).reshape(x.shape[:1] + x.shape[2:]) / count
+
+
+class BatchedFirmwareEstimator:
+    """:class:`FirmwareEstimator` for ``n`` runs at once (a fleet), run by run the same numbers: each run's state
+    (q_hat, the gyro bias b_g, theta_hat and omega_hat of the wheels, the hall offsets) is a row of an array, and
+    a call steps the rows of its runs with the same elementwise functions as the single run's filter
+    (:func:`attitude_step`, (7.18)-(7.29)) and observers (:func:`wheel_observer_step`, (7.8)).
+
+    ``reset(runs, gyro, accel, wheels, qpos0)`` is the start-up at rest of the runs ``runs`` (k,), from their
+    ``calibration_samples`` static readings as (k, samples, 3) arrays (the gyro bias and the aligned tilt from all of
+    them, the hall offsets from the first ``wheel_calibration_samples``: :meth:`FirmwareEstimator.reset`); each call
+    ``(t, runs, gyro, accel, wheels, applied_torque)`` runs one period for the runs ``runs`` (k,) on their readings
+    (k, 3) and the torques (k, 3) applied over the period just ended, and returns (qpos (k, 7), qvel (k, 6)).
+    """
+
+    def __init__(self, estimator: FirmwareEstimator, n: int):
+        self.n = int(n)
+        self.calibration_samples = estimator.calibration_samples
+        self.wheel_calibration_samples = estimator.wheel_calibration_samples
+        # the single run's objects hold the constants (and the filter its attitude before the alignment)
+        self._filter, self._wheel = estimator.new_filter(), estimator.new_wheel_observer()
+        self.q, self.gyro_bias = np.full((self.n, 4), np.nan), np.full((self.n, 3), np.nan)
+        self.theta, self.omega, self.wheel_bias = (np.full((self.n, 3), np.nan) for _ in range(3))
+
+    def reset(self, runs: np.ndarray, gyro: np.ndarray, accel: np.ndarray, wheels: np.ndarray, qpos0=None) -> None:
+        """The start-up of the runs ``runs`` from their static readings (see the class docstring); ``qpos0`` is not
+        used, as in :meth:`FirmwareEstimator.reset`."""
+        f, w, k = self._filter, self._wheel, len(runs)
+        self.gyro_bias[runs] = _sequential_mean(gyro)  # ComplementaryFilter.calibrate
+        up = corrected_accel(f.F_a, f.b_a, accel[..., 0], accel[..., 1], accel[..., 2])
+        ax, ay, az = _sequential_mean(np.stack(up, axis=-1)).T
+        q0, q1, q2, q3 = (np.full(k, v) for v in f.q)
+        self.q[runs] = np.column_stack(tilt_alignment(q0, q1, q2, q3, ax, ay, az, f.min_accel))
+        self.wheel_bias[runs] = _sequential_mean(wheels[:, :self.wheel_calibration_samples])
+        self.theta[runs], self.omega[runs] = w.theta, w.omega
+
+    def __call__(self, t, runs, gyro: np.ndarray, accel: np.ndarray, wheels: np.ndarray,
+                 applied_torque: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        f, w = self._filter, self._wheel
+        theta, omega = wheel_observer_step(self.theta[runs], self.omega[runs], self.wheel_bias[runs], applied_torque,
+                                           wheels, w.I_w, w.tau_c, w.b_w, w.c_d, w.dt, w.l_dw)
+        rate = gyro - self.gyro_bias[runs]  # omega_hat (7.19)
+        ax, ay, az = corrected_accel(f.F_a, f.b_a, accel[:, 0], accel[:, 1], accel[:, 2])
+        q = self.q[runs]
+        q = np.column_stack(attitude_step(q[:, 0], q[:, 1], q[:, 2], q[:, 3], rate[:, 0], rate[:, 1], rate[:, 2],
+                                          ax, ay, az, f.dt, f.l_ds, f.correction == "geometric", f.min_accel))
+        self.q[runs], self.theta[runs], self.omega[runs] = q, theta, omega
+        return np.hstack([q, theta]), np.hstack([rate, omega])
