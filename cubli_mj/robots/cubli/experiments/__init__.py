@@ -5,19 +5,10 @@
 * :mod:`.ch9_feedback`: Bobrow §9.2-9.3, wheel-velocity against wheel-angle feedback, the sinusoidal yaw reference;
 * :mod:`.ch9_disturbances`: Bobrow §9.1 and §9.4, disturbance rejection and linear against nonlinear;
 * :mod:`.estimation`: Bobrow §9.1 with the estimators in the loop and a misaligned IMU;
-* :mod:`.mirante`: Mirante et al. §4.5, the backstepping controller's three scenarios;
-* :mod:`.robustness`: a Monte Carlo study of every controller on perturbed plants through the estimators.
+* :mod:`.mirante`: Mirante et al. §4.5, the backstepping controller's three scenarios.
 """
 
-from cubli_mj.robots.cubli.experiments import (
-    ch8,
-    ch9_disturbances,
-    ch9_feedback,
-    estimation,
-    mirante,
-    robustness,
-    validation,
-)
+from cubli_mj.robots.cubli.experiments import ch8, ch9_disturbances, ch9_feedback, estimation, mirante, validation
 
 EXPERIMENTS = [*validation.EXPERIMENTS, *ch8.EXPERIMENTS, *ch9_feedback.EXPERIMENTS, *ch9_disturbances.EXPERIMENTS,
-               *estimation.EXPERIMENTS, *mirante.EXPERIMENTS, *robustness.EXPERIMENTS]
+               *estimation.EXPERIMENTS, *mirante.EXPERIMENTS]
