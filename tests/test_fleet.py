@@ -226,3 +226,19 @@ def test_each_run_on_its_own_plant():
     assert result.max_abs_torque_Nm[2] == pytest.approx(0.2) and result.max_abs_torque_Nm[0] > 0.25
     with pytest.raises(ParamError, match="plant_params"):
         fleet.per_run("body_mass")
+
+
+def test_a_fleet_on_the_estimators_equals_the_single_runs():
+    """estimator="complementary": every run's controller acts on the firmware's estimates from its own noisy
+    sensors (noise seeds 3, 4, 5), in closed loop over 3 s; each run equals Sim.run with that seed, bit for bit,
+    and the seeds make the runs differ."""
+    tilts, seeds = [8.0, 8.0, 10.0], [3, 4, 5]
+    fleet = Fleet("cubli", 3, controller="nonlinear", estimator="complementary", nthread=2)
+    result = fleet.run(3.0, tilt_deg=tilts, seeds=seeds, record=True)
+    for k, (tilt, seed) in enumerate(zip(tilts, seeds)):
+        single = cubli_mj.make("cubli", controller="nonlinear", estimator="complementary").run(3.0, tilt_deg=tilt,
+                                                                                               seed=seed)
+        assert np.array_equal(result.trajectory_qpos[k], single["qpos"])
+    assert not np.array_equal(result.qpos[0], result.qpos[1])  # the same start, other noise
+    with pytest.raises(ParamError, match="no form for a fleet"):
+        Fleet("kugle", 2, estimator="qekf")
