@@ -46,7 +46,9 @@ The module gives the unconstrained (5.69) terms; the quaternion constraint (5.70
 H~ (5.79) and the Baumgarte row (5.88), is applied numerically by the hand-written wrapper
 ``cubli_mj/robots/kugle/analytic.py``. Two symbolic facts it relies on are asserted here: the "1" of J~_b
 (5.23) contributes 4 (qd.qd + q.qdd) q to the quaternion rows, which H~ annihilates (Phi(q)^T q = |q|^2 e_0),
-and the input map's quaternion block is -2 Phi(q) W~^T (5.56).
+and the input map's quaternion block is -2 Phi(q) W~^T (5.56). ``equations_of_motion`` (the one the controllers
+evaluate) is written as plain arithmetic on tuples of entries (:data:`ELEMENTWISE`), so that a fleet evaluates it
+for all its runs at once on arrays.
 
 Also generated: the thesis's omniwheel map W~ (4.31)-(4.32) from the contact points (4.12) and tangents (4.13)
 in alpha, gamma, r_k, r_w, so that a test can hold it against :class:`KuglePlant`'s numbers.
@@ -64,6 +66,10 @@ from sympy.printing.pycode import PythonCodePrinter
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = ROOT / "cubli_mj" / "robots" / "kugle" / "model_generated.py"
 COMMAND = "python scripts/derive_kugle_model.py"
+
+#: The functions generated as plain arithmetic on tuples of entries (no numpy), so that the controllers evaluate
+#: them on floats in one run and on arrays of states in a fleet (``cubli_mj/elementwise.py``).
+ELEMENTWISE = ("equations_of_motion",)
 
 #: The constants, in the order of the generated functions' parameter tuple ``p``.
 PARAMETERS = (
@@ -232,12 +238,15 @@ def _code(expr) -> str:
 
 
 def _function(name: str, args: list[tuple[str, list]], doc: str, outputs: list[tuple[str, object]],
-              returns: str) -> str:
+              returns: str, elementwise: bool = False) -> str:
     """Straight-line code: unpack the arguments, the cse temporaries, then the outputs.
 
     ``args``: (argument name, list of symbols to unpack from it, or None for a scalar argument named as its
     symbol). ``outputs``: (kind, expr) with kind "scalar",
-    "vector" (sympy column), "matrix" or "symmetric" (only the upper triangle is computed).
+    "vector" (sympy column), "matrix" or "symmetric" (only the upper triangle is computed). With
+    ``elementwise`` the vectors and matrices are (nested) tuples of their entries instead of numpy arrays, so
+    that the function is plain arithmetic throughout and runs on floats or on arrays of states alike
+    (``cubli_mj/elementwise.py``).
     """
     flat = []
     for kind, e in outputs:
@@ -274,15 +283,26 @@ def _function(name: str, args: list[tuple[str, list]], doc: str, outputs: list[t
             k += 1
         elif kind == "vector":
             n = e.shape[0]
-            lines.append(f"    {var} = np.array([{', '.join(_code(v) for v in reduced[k:k + n])}])")
+            entries = ", ".join(_code(v) for v in reduced[k:k + n])
+            lines.append(f"    {var} = ({entries})" if elementwise else f"    {var} = np.array([{entries}])")
             k += n
         elif kind == "matrix":
             n, m = e.shape
+            opening, closing = ("(", ")") if elementwise else ("[", "]")
             rows = []
             for i in range(n):
-                rows.append("[" + ", ".join(_code(v) for v in reduced[k + i * m:k + (i + 1) * m]) + "]")
-            lines.append(f"    {var} = np.array([\n        " + ",\n        ".join(rows) + "])")
+                rows.append(opening + ", ".join(_code(v) for v in reduced[k + i * m:k + (i + 1) * m]) + closing)
+            outer = ("(", ")") if elementwise else ("np.array([", "])")
+            lines.append(f"    {var} = {outer[0]}\n        " + ",\n        ".join(rows) + outer[1])
             k += n * m
+        elif elementwise:  # symmetric: the upper triangle's entries, then the rows naming them
+            n = e.shape[0]
+            for i in range(n):
+                for j in range(i, n):
+                    lines.append(f"    {var}_{i}{j} = {_code(reduced[k])}")
+                    k += 1
+            rows = ["(" + ", ".join(f"{var}_{min(i, j)}{max(i, j)}" for j in range(n)) + ")" for i in range(n)]
+            lines.append(f"    {var} = (\n        " + ",\n        ".join(rows) + ")")
         else:  # symmetric
             n = e.shape[0]
             lines.append(f"    {var} = np.empty(({n}, {n}))")
@@ -313,7 +333,8 @@ equation number: ``scripts/derive_kugle_model.py``.
 
 Every function takes the constants as one tuple ``p`` in the order of ``PARAMETERS`` (SI units; the body inertia
 J_b about the centre of mass, the centre of mass ^B p_COM, the omniwheel map W of (4.40) with theta_dot = W
-^B omega_{{K'<-B}}).
+^B omega_{{K'<-B}}). ``equations_of_motion`` returns tuples of entries computed with + - * / only, so that it runs
+on floats and on arrays of states alike; the others return numpy arrays.
 """
 
 import math
@@ -346,7 +367,8 @@ def generate() -> str:
         ("input_matrix", [chi_args, p_args], "Q(chi) = J_tau^T (5.56)/(5.57), 6 x 3: generalized force Q tau_m.",
          [("matrix", m.Q)], "out0"),
         ("equations_of_motion", [chi_args, dchi_args, p_args],
-         "(M, h, Q) with h = c + G + D: M chidd + h = Q tau_m (5.69), in one pass.",
+         "(M, h, Q) with h = c + G + D: M chidd + h = Q tau_m (5.69), in one pass, as nested tuples of\n"
+         "    entries (rows of M and Q). Elementwise: each argument entry may be a float or an array of states.",
          [("symmetric", m.M), ("vector", m.c + m.G + m.D), ("matrix", m.Q)], "out0, out1, out2"),
         ("kinetic_energy", [chi_args, dchi_args, p_args], "T = T_k + T_b + T_w (5.18), (5.24), (5.37).",
          [("scalar", m.T)], "out0"),
@@ -358,7 +380,7 @@ def generate() -> str:
          [("vector", m.p_com)], "out0"),
     ]
     for name, args, doc, outputs, returns in funcs:
-        parts.append("\n\n" + _function(name, args, doc, outputs, returns))
+        parts.append("\n\n" + _function(name, args, doc, outputs, returns, elementwise=name in ELEMENTWISE))
 
     syms, Wt = omniwheel_W_tilde()
     parts.append("\n\n" + _function(

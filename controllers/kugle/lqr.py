@@ -52,13 +52,21 @@ power-up" rule; the omega_ref and tilt-reference saturations are optional (``ome
 from __future__ import annotations
 
 import math
+from copy import copy
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from cubli_mj.controllers.kugle.smc import ConstantReference, SlidingModeController
+from cubli_mj.controllers.kugle.smc import ConstantReference, SlidingModeController, shortest_rotation, solve3
 from cubli_mj.controllers.linear_quadratic import lqr_gain
-from cubli_mj.robots.kugle.analytic import KugleAnalytic, phi
+from cubli_mj.elementwise import atan2, away_from_zero, clip, cos, sin, sqrt
+from cubli_mj.robots.kugle.analytic import (
+    KugleAnalytic,
+    conjugate_product_vector,
+    phi,
+    pure_product,
+    quaternion_product,
+)
 from cubli_mj.robots.kugle.plant import KuglePlant
 
 #: (P.33)
@@ -126,12 +134,14 @@ def balance_gains(plant: KuglePlant, Q=BALANCE_Q, R=BALANCE_R) -> LQRGains:
 
 
 class BalanceLQR:
-    """tau = sat(tau_ss - K x_e) of App. P on the analytic state (5.97) (module docstring).
+    """tau = sat(tau_ss - K x_e) of App. P on the analytic state (5.97) (module docstring), elementwise as the SMC.
 
     ``plant``: the controller's nominal model (the gains are computed from it unless ``gains`` is given).
     ``reference(t)`` returns (q_ref, omega_ref) (default upright, as for the SMC). After each call ``x_e``,
-    ``tau_steady`` and ``tau`` hold the last sample.
+    ``tau_steady`` and ``tau`` (returned as a list of its entries) hold the last sample as arrays.
     """
+
+    elementwise = True
 
     def __init__(self, plant: KuglePlant, gains: LQRGains | None = None, reference=None, rate_hz: float = 200.0,
                  steady_state_torque: bool = True, name: str = "lqr"):
@@ -145,7 +155,7 @@ class BalanceLQR:
         self.rate_hz = float(rate_hz)
         self.steady_state_torque = bool(steady_state_torque)
         self.tau_limit = float(plant.tau_limit)
-        self._K = np.array(self.gains.K, dtype=float)
+        self._K = self.gains.K.tolist()
         self.reset()
 
     def reset(self) -> None:
@@ -153,50 +163,48 @@ class BalanceLQR:
         self.tau_steady = np.zeros(3)
         self.tau = np.zeros(3)
 
-    def error_state(self, state, q_ref, omega_ref) -> np.ndarray:
+    def error_state(self, state, q_ref, omega_ref) -> list:
         """x_e (P.3) = [vee(q_ref* o q), 2 vee(q* o qd) - omega_ref]."""
-        x = np.asarray(state, dtype=float)
-        q, qd = x[2:6], x[8:12]
-        r = np.asarray(q_ref, dtype=float)
-        if r @ q < 0.0:  # shortest rotation (8.12)
-            r = -r
-        qe = phi(r).T[1:] @ q
-        omega = 2.0 * (phi(q).T[1:] @ qd)
-        return np.concatenate([qe, omega - np.asarray(omega_ref, dtype=float)])
+        q = (state[2], state[3], state[4], state[5])
+        qd = (state[8], state[9], state[10], state[11])
+        qe = conjugate_product_vector(shortest_rotation(q_ref, q), q)  # (8.12)
+        half_omega = conjugate_product_vector(q, qd)  # omega = 2 vee(q* o qd) (H.51)
+        return [*qe, *(2.0 * w - w_ref for w, w_ref in zip(half_omega, omega_ref))]
 
-    def steady_torque(self, state, q_ref, omega_ref) -> np.ndarray:
+    def steady_torque(self, state, q_ref, omega_ref) -> list:
         """tau_ss of (P.10) at (q_ref, qd_ref = 1/2 q_ref o [0, omega_ref]) and the measured ball velocity."""
-        x = np.asarray(state, dtype=float)
-        r = np.asarray(q_ref, dtype=float)
-        r = r / np.linalg.norm(r)
-        xs = x.copy()
-        xs[2:6] = r
-        xs[8:12] = 0.5 * phi(r) @ np.concatenate([[0.0], np.asarray(omega_ref, dtype=float)])
-        f, g = self.model.control_affine(xs)
-        P_ref = phi(r).T[1:]
-        return -np.linalg.solve(P_ref @ g[2:6], P_ref @ f[2:6])
+        n = sqrt(q_ref[0] * q_ref[0] + q_ref[1] * q_ref[1] + q_ref[2] * q_ref[2] + q_ref[3] * q_ref[3])
+        r = tuple(v / n for v in q_ref)
+        steady = [state[0], state[1], *r, state[6], state[7], *(0.5 * v for v in pure_product(r, omega_ref))]
+        f, g = self.model.control_affine_terms(steady)
+        columns = [conjugate_product_vector(r, (g[2][j], g[3][j], g[4][j], g[5][j])) for j in range(3)]
+        (tau,) = solve3([[column[i] for column in columns] for i in range(3)], [conjugate_product_vector(r, f[2:6])])
+        return [-v for v in tau]
 
-    def __call__(self, t: float, state) -> np.ndarray:
+    def __call__(self, t: float, state) -> list:
         q_ref, omega_ref = self.reference(t)
-        self.x_e = self.error_state(state, q_ref, omega_ref)
-        self.tau_steady = self.steady_torque(state, q_ref, omega_ref) if self.steady_state_torque else np.zeros(3)
-        self.tau = np.clip(self.tau_steady - self._K @ self.x_e, -self.tau_limit, self.tau_limit)
-        return self.tau
+        x_e = self.error_state(state, q_ref, omega_ref)
+        steady = self.steady_torque(state, q_ref, omega_ref) if self.steady_state_torque else [0.0] * 3
+        tau = [clip(ss - (k[0] * x_e[0] + k[1] * x_e[1] + k[2] * x_e[2] + k[3] * x_e[3] + k[4] * x_e[4]
+                          + k[5] * x_e[5]), -self.tau_limit, self.tau_limit) for ss, k in zip(steady, self._K)]
+        self.x_e, self.tau_steady, self.tau = np.array(x_e), np.array(steady), np.array(tau)
+        return tau
 
 
 # --- the velocity LQR (App. Q) -----------------------------------------------------------------------------
 
 
 class HeldReference:
-    """A settable (q_ref, omega_ref) for an inner balance controller (omega_dot = 0)."""
+    """A settable (q_ref, omega_ref) for an inner balance controller (omega_dot = 0); its entries may be floats or
+    arrays (one per run)."""
 
     def __init__(self):
         self.q = (1.0, 0.0, 0.0, 0.0)
         self.omega = (0.0, 0.0, 0.0)
 
     def set(self, q, omega) -> None:
-        self.q = tuple(float(v) for v in q)
-        self.omega = tuple(float(v) for v in omega)
+        self.q = tuple(q)
+        self.omega = tuple(omega)
 
     def __call__(self, t: float):
         return self.q, self.omega
@@ -205,9 +213,10 @@ class HeldReference:
         return (0.0, 0.0, 0.0)
 
 
-def _unit_from_vector(v1: float, v2: float) -> np.ndarray:
-    """[sqrt(1 - v1^2 - v2^2), v1, v2, 0]: a heading-free inclination quaternion from its x, y parts (Q.10)."""
-    return np.array([math.sqrt(max(0.0, 1.0 - v1 * v1 - v2 * v2)), v1, v2, 0.0])
+def _unit_from_vector(v1, v2) -> tuple:
+    """[sqrt(1 - v1^2 - v2^2), v1, v2, 0]: a heading-free inclination quaternion from its x, y parts (Q.10);
+    elementwise."""
+    return (sqrt(clip(1.0 - v1 * v1 - v2 * v2, 0.0, math.inf)), v1, v2, 0.0)
 
 
 def velocity_model(plant: KuglePlant, inner: SlidingModeController | None = None,
@@ -259,39 +268,56 @@ def velocity_gains(plant: KuglePlant, inner: SlidingModeController | None = None
                     VELOCITY_STATE_NAMES)
 
 
-def heading(q) -> float:
-    """The ZYX yaw of q (H.77) [rad]."""
+def heading(q):
+    """The ZYX yaw of q (H.77) [rad]; elementwise."""
     q0, q1, q2, q3 = q
-    return math.atan2(2.0 * (q0 * q3 + q1 * q2), q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3)
+    return atan2(2.0 * (q0 * q3 + q1 * q2), q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3)
 
 
-def heading_frame_tilt(q, qd) -> tuple[np.ndarray, np.ndarray, float]:
+def heading_frame_tilt(q, qd) -> tuple[tuple, tuple, object]:
     """(q_H* o q, q_H* o qd~, psi) of App. R: the inclination in the heading frame, its derivative with the
-    inertial yaw rate removed (R.11), and the heading."""
-    q = np.asarray(q, dtype=float)
+    inertial yaw rate removed (R.11), and the heading; elementwise."""
     psi = heading(q)
-    qH_conj = np.array([math.cos(0.5 * psi), 0.0, 0.0, -math.sin(0.5 * psi)])
-    # Gamma(q) p = p o q; Gamma(q)^T qd = 1/2 [0, omega_inertial]
-    q0, q1, q2, q3 = q
-    Gam = np.array([[q0, -q1, -q2, -q3], [q1, q0, q3, -q2], [q2, -q3, q0, q1], [q3, q2, -q1, q0]])
-    w = Gam.T @ np.asarray(qd, dtype=float)
-    w[0] = 0.0
-    w[3] = 0.0
-    qd_t = Gam @ w
-    P = phi(qH_conj)
-    return P @ q, P @ qd_t, psi
+    qH_conj = (cos(0.5 * psi), 0.0, 0.0, -sin(0.5 * psi))
+    # Gamma(q) p = p o q (H.16), so Gamma(q)^T qd = qd o q* = 1/2 [0, omega_inertial]; keep its x, y
+    _, wx, wy, _ = quaternion_product(qd, (q[0], -q[1], -q[2], -q[3]))
+    qd_t = quaternion_product((0.0, wx, wy, 0.0), q)
+    return quaternion_product(qH_conj, q), quaternion_product(qH_conj, qd_t), psi
+
+
+def rotated_by_rate(q, omega, dt: float) -> list:
+    """q o exp(1/2 [0, omega] dt), normalized: ``q`` turned at the body rate ``omega`` held over ``dt`` (§14.1);
+    elementwise (no turn where omega = 0)."""
+    n = sqrt(omega[0] * omega[0] + omega[1] * omega[1] + omega[2] * omega[2])
+    a = 0.5 * n * dt
+    s = sin(a) / away_from_zero(n, 1e-300)
+    r = quaternion_product(q, (cos(a), s * omega[0], s * omega[1], s * omega[2]))
+    norm = sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3])
+    return [v / norm for v in r]
+
+
+def _where(condition, a, b):
+    """``a`` where ``condition`` holds, else ``b``, elementwise: a Python or numpy bool picks one, an array of them
+    picks entry by entry."""
+    if np.ndim(condition) == 0:
+        return a if condition else b
+    return np.where(condition, a, b)
 
 
 class VelocityLQR:
     """The velocity LQR of App. Q over a balance controller (default: the non-aggressive SMC), heading
-    independent (App. R), on the analytic state (5.97) (module docstring).
+    independent (App. R), on the analytic state (5.97) (module docstring); elementwise as the SMC, with its state
+    (the inclination reference, the last omega_ref, the latched position) one entry per run.
 
     ``velocity_reference``: a constant (2,) or a callable ``t -> (2,)``, the ball velocity in the heading frame
     [m/s]. ``omega_ref_limit`` [rad/s] and ``tilt_ref_limit`` [rad] optionally saturate the outer loop's output
     and the integrated inclination reference. Calls must come once per sample in increasing ``t``: the
     inclination reference is integrated over t - t_previous with the omega_ref of the previous sample.
-    After each call ``x_ve``, ``omega_ref``, ``q_ref`` (full, for the inner loop) and ``tau`` hold the sample.
+    After each call ``x_ve``, ``omega_ref``, ``q_ref`` (full, for the inner loop) and ``tau`` hold the sample, as
+    lists of entries (floats, or one (N,) array per entry where they differ run by run).
     """
+
+    elementwise = True
 
     def __init__(self, plant: KuglePlant, gains: LQRGains | None = None, inner=None, velocity_reference=(0.0, 0.0),
                  rate_hz: float = 200.0, omega_ref_limit: float | None = None,
@@ -307,7 +333,7 @@ class VelocityLQR:
         self.gains = gains if gains is not None else velocity_gains(plant)
         if self.gains.K.shape != (2, 10):
             raise ValueError(f"velocity LQR gain must be 2 x 10, got {self.gains.K.shape}")
-        self._K = np.array(self.gains.K, dtype=float)
+        self._K = self.gains.K.tolist()
         self.velocity_reference = velocity_reference
         self.rate_hz = float(rate_hz)
         self.omega_ref_limit = omega_ref_limit
@@ -317,54 +343,47 @@ class VelocityLQR:
 
     def reset(self) -> None:
         self.inner.reset()
-        self.q_tilt_ref = np.array([1.0, 0.0, 0.0, 0.0])  # heading-frame inclination reference
-        self.omega_ref = np.zeros(3)
+        self.q_tilt_ref = [1.0, 0.0, 0.0, 0.0]  # heading-frame inclination reference
+        self.omega_ref = [0.0, 0.0, 0.0]
         self.position_ref = None
         self._t_last = None
-        self.x_ve = np.zeros(10)
-        self.q_ref = np.array([1.0, 0.0, 0.0, 0.0])
-        self.tau = np.zeros(3)
+        self.x_ve = [0.0] * 10
+        self.q_ref = [1.0, 0.0, 0.0, 0.0]
+        self.tau = [0.0, 0.0, 0.0]
 
-    def _velocity_ref(self, t):
+    def _velocity_ref(self, t) -> tuple[float, float]:
         v = self.velocity_reference(t) if callable(self.velocity_reference) else self.velocity_reference
-        return np.asarray(v, dtype=float)
+        return float(v[0]), float(v[1])
 
-    def __call__(self, t: float, state) -> np.ndarray:
-        x = np.asarray(state, dtype=float)
+    def __call__(self, t: float, state) -> list:
         # integrate the inclination reference over the last hold with the last omega_ref (§14.1)
         if self._t_last is not None and t > self._t_last:
-            w = self.omega_ref
-            n = float(np.linalg.norm(w))
-            if n > 0.0:
-                a = 0.5 * n * (t - self._t_last)
-                dq = np.concatenate([[math.cos(a)], math.sin(a) * w / n])
-                r = phi(self.q_tilt_ref) @ dq
-                self.q_tilt_ref = r / np.linalg.norm(r)
+            self.q_tilt_ref = rotated_by_rate(self.q_tilt_ref, self.omega_ref, t - self._t_last)
         self._t_last = t
         if self.tilt_ref_limit is not None:
-            v = self.q_tilt_ref[1:3]
+            v1, v2 = self.q_tilt_ref[1], self.q_tilt_ref[2]
             s = math.sin(0.5 * self.tilt_ref_limit)
-            n = float(np.linalg.norm(v))
-            if n > s:
-                self.q_tilt_ref = _unit_from_vector(*(v * s / n))
+            n = sqrt(v1 * v1 + v2 * v2)
+            scale = s / clip(n, s, math.inf)  # s / n where n > s (and finite where it is not used)
+            limited = _unit_from_vector(v1 * scale, v2 * scale)
+            self.q_tilt_ref = [_where(n > s, a, b) for a, b in zip(limited, self.q_tilt_ref)]
 
-        q_t, qd_t, psi = heading_frame_tilt(x[2:6], x[8:12])
-        c, s = math.cos(psi), math.sin(psi)
-        R_HI = np.array([[c, s], [-s, c]])  # inertial -> heading
+        q_t, qd_t, psi = heading_frame_tilt(state[2:6], state[8:12])
+        c, s = cos(psi), sin(psi)  # R_HI = [[c, s], [-s, c]]: inertial -> heading
         v_ref = self._velocity_ref(t)
-        pos = x[0:2]
-        if np.any(v_ref != 0.0) or self.position_ref is None:
-            self.position_ref = pos.copy()  # floating while moving, latched when the command returns to zero
-        e_pos = R_HI @ (pos - self.position_ref)
-        e_vel = R_HI @ x[6:8] - v_ref
-        self.x_ve = np.array([e_pos[0], e_pos[1], q_t[1], q_t[2], e_vel[0], e_vel[1], qd_t[1], qd_t[2],
-                              self.q_tilt_ref[1], self.q_tilt_ref[2]])
-        u = -self._K @ self.x_ve
+        if v_ref != (0.0, 0.0) or self.position_ref is None:
+            # floating while moving, latched when the command returns to zero (copies: a fleet's entries are views)
+            self.position_ref = [copy(state[0]), copy(state[1])]
+        dx, dy = state[0] - self.position_ref[0], state[1] - self.position_ref[1]
+        xd, yd = state[6], state[7]
+        x_ve = self.x_ve = [c * dx + s * dy, c * dy - s * dx, q_t[1], q_t[2], c * xd + s * yd - v_ref[0],
+                            c * yd - s * xd - v_ref[1], qd_t[1], qd_t[2], self.q_tilt_ref[1], self.q_tilt_ref[2]]
+        u = [-(k[0] * x_ve[0] + k[1] * x_ve[1] + k[2] * x_ve[2] + k[3] * x_ve[3] + k[4] * x_ve[4] + k[5] * x_ve[5]
+               + k[6] * x_ve[6] + k[7] * x_ve[7] + k[8] * x_ve[8] + k[9] * x_ve[9]) for k in self._K]
         if self.omega_ref_limit is not None:
-            u = np.clip(u, -self.omega_ref_limit, self.omega_ref_limit)
-        self.omega_ref = np.array([u[0], u[1], 0.0])
-        qH = np.array([math.cos(0.5 * psi), 0.0, 0.0, math.sin(0.5 * psi)])
-        self.q_ref = phi(qH) @ self.q_tilt_ref
+            u = [clip(v, -self.omega_ref_limit, self.omega_ref_limit) for v in u]
+        self.omega_ref = [u[0], u[1], 0.0]
+        self.q_ref = list(quaternion_product((cos(0.5 * psi), 0.0, 0.0, sin(0.5 * psi)), self.q_tilt_ref))
         self._ref.set(self.q_ref, self.omega_ref)
-        self.tau = np.clip(np.asarray(self.inner(t, x), dtype=float), -self.tau_limit, self.tau_limit)
+        self.tau = [clip(v, -self.tau_limit, self.tau_limit) for v in self.inner(t, state)]
         return self.tau

@@ -15,8 +15,9 @@ Error and surfaces (§8.1-8.2)
 Model (9.2)-(9.3): only the quaternion rows of the control-affine model (5.98) chidd = f(x) + g(x) tau,
     qdd = f_q + g_q tau,   f_q = f[2:6],  g_q = g[2:6, :]  (4 x 3),
 evaluated at the measured state (so the ball velocity enters f_q; the translational rows are dropped, i.e.
-translation is a disturbance, §9.4). f and g come from :meth:`KugleAnalytic.control_affine` on the controller's
-*nominal* plant (the Ch. 10 runs give the controller Table 2.1 with zero friction, §10.2), not the simulated one.
+translation is a disturbance, §9.4). f and g come from :meth:`KugleAnalytic.control_affine_terms` on the
+controller's *nominal* plant (the Ch. 10 runs give the controller Table 2.1 with zero friction, §10.2), not the
+simulated one.
 
 Equivalent control, tau_eq = g~^{-1} r  (9.6)-(9.19), reference accelerations neglected (§9.1, "slowly varying"):
     (8.20): g~ = vee(Phi(q_ref)^T g_q)                                                        (9.17)/(9.18)*
@@ -49,7 +50,10 @@ reference filtering, slip and lift detection, torque ramp-up); the thesis's simu
 them.
 
 State expected by ``__call__(t, state)``: the analytic model's (5.97) ``[x, y, q0..q3, xd, yd, qd0..qd3]``
-(``cubli_mj.robots.kugle.analytic``), q = ^K_B q scalar first, qd its time derivative.
+(``cubli_mj.robots.kugle.analytic``), q = ^K_B q scalar first, qd its time derivative, as any sequence of its 12
+entries. The law is written elementwise (``cubli_mj/elementwise.py``): plain arithmetic on the entries, the model
+evaluation :func:`~cubli_mj.robots.kugle.analytic.control_affine_terms` too, and the 3 x 3 solves by Cramer's rule,
+so that one run passes floats and a fleet passes one (N,) array per entry, with the same bits per run.
 """
 
 from __future__ import annotations
@@ -59,7 +63,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cubli_mj.robots.kugle.analytic import KugleAnalytic
+from cubli_mj.elementwise import clip
+from cubli_mj.robots.kugle.analytic import KugleAnalytic, conjugate_product_vector, pure_product
 from cubli_mj.robots.kugle.plant import KuglePlant
 
 SURFACES = ("quaternion_derivative", "angular_velocity")
@@ -167,13 +172,21 @@ def euler_from_quaternion(q) -> np.ndarray:
     return np.stack([roll, pitch, yaw], axis=-1)
 
 
-def _phi(q0, q1, q2, q3, out):
-    """Phi(q) (H.15) into ``out`` (4 x 4): q o p = Phi(q) p."""
-    out[0, 0], out[0, 1], out[0, 2], out[0, 3] = q0, -q1, -q2, -q3
-    out[1, 0], out[1, 1], out[1, 2], out[1, 3] = q1, q0, -q3, q2
-    out[2, 0], out[2, 1], out[2, 2], out[2, 3] = q2, q3, q0, -q1
-    out[3, 0], out[3, 1], out[3, 2], out[3, 3] = q3, -q2, q1, q0
-    return out
+def solve3(G, columns) -> list:
+    """The solutions x of G x = b for each 3-vector b of ``columns`` (G 3 x 3 as rows), by Cramer's rule (the
+    adjugate over the determinant); elementwise."""
+    (a, b, c), (d, e, f), (g, h, i) = G
+    adjugate = ((e * i - f * h, c * h - b * i, b * f - c * e),
+                (f * g - d * i, a * i - c * g, c * d - a * f),
+                (d * h - e * g, b * g - a * h, a * e - b * d))
+    det = a * adjugate[0][0] + b * adjugate[1][0] + c * adjugate[2][0]
+    return [[(row[0] * v[0] + row[1] * v[1] + row[2] * v[2]) / det for row in adjugate] for v in columns]
+
+
+def shortest_rotation(q_ref, q) -> tuple:
+    """q_ref, or -q_ref where q_ref . q < 0, so that q_e0 >= 0 (8.12); elementwise."""
+    sign = 1.0 - 2.0 * (q_ref[0] * q[0] + q_ref[1] * q[1] + q_ref[2] * q[2] + q_ref[3] * q[3] < 0.0)
+    return tuple(sign * v for v in q_ref)
 
 
 # --- the controller --------------------------------------------------------------------------------------------
@@ -188,8 +201,10 @@ class SlidingModeController:
     (200 Hz, §7.3); the controller itself holds no timing state.
 
     After each call ``S`` (the sliding variable), ``tau_equivalent``, ``tau_switching`` (before the limit) and
-    ``tau`` (the output, also returned) hold the last sample.
+    ``tau`` (the output, returned as a list of its entries) hold the last sample as arrays, (3,) or (3, N).
     """
+
+    elementwise = True
 
     def __init__(self, plant: KuglePlant, gains="aggressive", surface: str = "quaternion_derivative",
                  reference=None, rate_hz: float = 200.0, feedforward: bool = False,
@@ -215,13 +230,10 @@ class SlidingModeController:
         if self.feedforward and not hasattr(self.reference, "omega_dot"):
             raise ValueError("feedforward=True needs a reference with omega_dot(t)")
         self.tau_limit = float(plant.tau_limit)  # 1.6 N m, Kugle App. O.2
-        self._K = np.array(gains.K, dtype=float)
-        self._eta = np.array(gains.eta, dtype=float)
-        self._inv_eps = 1.0 / np.array(gains.epsilon, dtype=float)
+        self._K = tuple(float(k) for k in gains.K)
+        self._eta = tuple(float(e) for e in gains.eta)
+        self._inv_eps = tuple(1.0 / float(e) for e in gains.epsilon)
         self._derivative_surface = surface == "quaternion_derivative"
-        self._P_ref = np.empty((4, 4))
-        self._P_dref = np.empty((4, 4))
-        self._P_q = np.empty((4, 4))
         self.reset()
 
     @classmethod
@@ -237,51 +249,39 @@ class SlidingModeController:
         self.tau_switching = np.zeros(3)
         self.tau = np.zeros(3)
 
-    def __call__(self, t: float, state) -> np.ndarray:
-        x = np.asarray(state, dtype=float)
-        q0, q1, q2, q3 = x[2], x[3], x[4], x[5]
-        (r0, r1, r2, r3), (wx, wy, wz) = self.reference(t)
-        # shortest rotation (8.12): q_e0 = q_ref . q
-        if r0 * q0 + r1 * q1 + r2 * q2 + r3 * q3 < 0.0:
-            r0, r1, r2, r3 = -r0, -r1, -r2, -r3
-        # qd_ref = 1/2 q_ref o [0, omega_ref] (8.24)
-        d0 = 0.5 * (-r1 * wx - r2 * wy - r3 * wz)
-        d1 = 0.5 * (r0 * wx + r2 * wz - r3 * wy)
-        d2 = 0.5 * (r0 * wy + r3 * wx - r1 * wz)
-        d3 = 0.5 * (r0 * wz + r1 * wy - r2 * wx)
-
-        q, qd = x[2:6], x[8:12]
-        P_ref = _phi(r0, r1, r2, r3, self._P_ref)
-        P_dref = _phi(d0, d1, d2, d3, self._P_dref)
-        qe = P_ref.T[1:] @ q                              # vee(q_e) (8.3)
-        qde = P_dref.T[1:] @ q + P_ref.T[1:] @ qd         # vee(qd_e) (8.25)
+    def __call__(self, t: float, state) -> list:
+        q = (state[2], state[3], state[4], state[5])
+        qd = (state[8], state[9], state[10], state[11])
+        q_ref, omega_ref = self.reference(t)
+        r = shortest_rotation(q_ref, q)                      # (8.12)
+        dr = tuple(0.5 * v for v in pure_product(r, omega_ref))  # qd_ref (8.24)
+        qe = conjugate_product_vector(r, q)                  # vee(q_e) (8.3)
+        qde = tuple(a + b for a, b in zip(conjugate_product_vector(dr, q), conjugate_product_vector(r, qd)))  # (8.25)
         K = self._K
 
-        f, g = self.model.control_affine(x)              # (5.98)
-        fq, gq = f[2:6], g[2:6]                            # (9.2)-(9.3)
+        f, g = self.model.control_affine_terms(state)       # (5.98)
+        fq = f[2:6]                                          # (9.2)
+        gq = [[g[2][j], g[3][j], g[4][j], g[5][j]] for j in range(3)]  # the columns of g_q (9.3)
         if self._derivative_surface:
-            S = qde + K * qe                              # (8.20)
-            g_t = P_ref.T[1:] @ gq                        # (9.17)
-            r = -(P_ref.T[1:] @ fq) - 2.0 * (P_dref.T[1:] @ qd) - K * qde   # (9.19)
-            if self.feedforward:
-                ax, ay, az = self.reference.omega_dot(t)
-                dd = 0.5 * (P_dref[:, 1:] @ (wx, wy, wz) + P_ref[:, 1:] @ (ax, ay, az))
-                r -= _phi(dd[0], dd[1], dd[2], dd[3], np.empty((4, 4))).T[1:] @ q
+            S = [a + k * b for a, k, b in zip(qde, K, qe)]   # (8.20)
+            g_columns = [conjugate_product_vector(r, column) for column in gq]  # (9.17)
+            r_f, r_dq = conjugate_product_vector(r, fq), conjugate_product_vector(dr, qd)
+            rhs = [-a - 2.0 * b - k * c for a, b, k, c in zip(r_f, r_dq, K, qde)]  # (9.19)
+            if self.feedforward:  # qdd_ref = 1/2 qd_ref o [0, omega_ref] + 1/2 q_ref o [0, omegad_ref]
+                ddr = [0.5 * (a + b) for a, b in zip(pure_product(dr, omega_ref),
+                                                     pure_product(r, self.reference.omega_dot(t)))]
+                rhs = [a - b for a, b in zip(rhs, conjugate_product_vector(ddr, q))]
         else:
-            P_q = _phi(q0, q1, q2, q3, self._P_q)
-            omega = 2.0 * (P_q.T[1:] @ qd)                # (H.51)
-            S = omega - (wx, wy, wz) + K * qe             # (8.15)
-            g_t = 2.0 * (P_q.T[1:] @ gq)                  # (9.11)
-            r = -2.0 * (P_q.T[1:] @ fq) - K * qde         # (9.12)
+            half_omega = conjugate_product_vector(q, qd)     # omega = 2 vee(q* o qd) (H.51)
+            S = [2.0 * w - w_ref + k * e for w, w_ref, k, e in zip(half_omega, omega_ref, K, qe)]  # (8.15)
+            g_columns = [[2.0 * v for v in conjugate_product_vector(q, column)] for column in gq]  # (9.11)
+            rhs = [-2.0 * a - k * b for a, k, b in zip(conjugate_product_vector(q, fq), K, qde)]  # (9.12)
             if self.feedforward:
-                r += self.reference.omega_dot(t)
-        sat = np.clip(S * self._inv_eps, -1.0, 1.0)     # (9.28)
-        rhs = np.empty((3, 2))
-        rhs[:, 0] = r
-        rhs[:, 1] = -self._eta * sat                     # (9.27)
-        sol = np.linalg.solve(g_t, rhs)
-        self.S = S
-        self.tau_equivalent = sol[:, 0]
-        self.tau_switching = sol[:, 1]
-        self.tau = np.clip(sol[:, 0] + sol[:, 1], -self.tau_limit, self.tau_limit)
-        return self.tau
+                rhs = [a + b for a, b in zip(rhs, self.reference.omega_dot(t))]
+        g_tilde = [[column[i] for column in g_columns] for i in range(3)]
+        switching = [-eta * clip(s * inv_eps, -1.0, 1.0)     # (9.27)-(9.28)
+                     for eta, s, inv_eps in zip(self._eta, S, self._inv_eps)]
+        tau_eq, tau_sw = solve3(g_tilde, (rhs, switching))
+        tau = [clip(a + b, -self.tau_limit, self.tau_limit) for a, b in zip(tau_eq, tau_sw)]
+        self.S, self.tau_equivalent, self.tau_switching, self.tau = (np.array(v) for v in (S, tau_eq, tau_sw, tau))
+        return tau

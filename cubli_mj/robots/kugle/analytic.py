@@ -36,6 +36,15 @@ second derivative of h_q = q.q - 1 (5.87)/(5.88)::
 (the q^T row acts on the quaternion part of chidd). ``beta = 0`` (the default, as in the thesis's controllers
 and its linearization) keeps q.q - 1 and q.qd constant up to the integrator's error; ``beta > 0`` makes them
 decay (Baumgarte). The thesis gives no value of beta.
+
+:meth:`KugleAnalytic.accelerations` solves (5.90) as printed (LAPACK). The controllers' evaluation,
+:func:`control_affine_terms` (f and g of (5.98), as :meth:`KugleAnalytic.control_affine` returns them), solves the
+same equations in plain arithmetic on the entries, elementwise (``cubli_mj/elementwise.py``), so that a fleet
+evaluates it for all its runs at once: with E = Phi(q)[:, 1:], whose columns are orthogonal to q, every quaternion
+acceleration is qdd = q rho / |q|^2 + E w, and rho = q.qdd is the row (5.88); the rows H~ M chidd = H~ (Q tau - h)
+(H~ = blkdiag(I_2, E^T), (5.79)) become N u = T^T (Q tau - h - M c) in u = [xdd, ydd, w], with
+T = blkdiag(I_2, E), c = [0, 0, q rho / |q|^2] and N = T^T M T. N is symmetric positive definite (the kinetic
+energy on the velocities that keep |q| constant), so its LDL^T factorization needs no pivoting.
 """
 
 from __future__ import annotations
@@ -61,6 +70,92 @@ def phi(q) -> np.ndarray:
     """Phi(q) (H.15): q o p = Phi(q) p."""
     q0, q1, q2, q3 = q
     return np.array([[q0, -q1, -q2, -q3], [q1, q0, -q3, q2], [q2, q3, q0, -q1], [q3, -q2, q1, q0]])
+
+
+def quaternion_product(a, b) -> tuple:
+    """a o b = Phi(a) b (H.15), elementwise: each entry of ``a`` and ``b`` a float or an array."""
+    a0, a1, a2, a3 = a
+    b0, b1, b2, b3 = b
+    return (a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3, a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+            a0 * b2 + a2 * b0 + a3 * b1 - a1 * b3, a0 * b3 + a3 * b0 + a1 * b2 - a2 * b1)
+
+
+def pure_product(q, v) -> tuple:
+    """q o [0, v] = Phi(q) [0; v] (H.15) for a 3-vector v, elementwise."""
+    q0, q1, q2, q3 = q
+    v1, v2, v3 = v
+    return (-q1 * v1 - q2 * v2 - q3 * v3, q0 * v1 + q2 * v3 - q3 * v2,
+            q0 * v2 + q3 * v1 - q1 * v3, q0 * v3 + q1 * v2 - q2 * v1)
+
+
+def conjugate_product_vector(a, b) -> tuple:
+    """vee(a* o b) = [0 I_3] Phi(a)^T b (H.15), the vector part, elementwise."""
+    a0, a1, a2, a3 = a
+    b0, b1, b2, b3 = b
+    return (a0 * b1 - a1 * b0 - a2 * b3 + a3 * b2, a0 * b2 - a2 * b0 - a3 * b1 + a1 * b3,
+            a0 * b3 - a3 * b0 - a1 * b2 + a2 * b1)
+
+
+def solve_positive_definite(A, columns) -> list:
+    """The solutions x of A x = b for each b of ``columns``, A symmetric positive definite and given by its lower
+    triangle (row i holds A[i][0..i]), factorized A = L D L^T without pivoting; elementwise (each entry a float or
+    an array)."""
+    n = len(A)
+    L = [[] for _ in range(n)]  # the strict lower triangle of L, row by row
+    d = []
+    for i in range(n):
+        for j in range(i + 1):
+            s = A[i][j]
+            for k in range(j):
+                s = s - L[i][k] * d[k] * L[j][k]
+            if j < i:
+                L[i].append(s / d[j])
+            else:
+                d.append(s)
+    solutions = []
+    for b in columns:
+        y = list(b)
+        for i in range(n):
+            for k in range(i):
+                y[i] = y[i] - L[i][k] * y[k]
+        y = [y[i] / d[i] for i in range(n)]
+        for i in reversed(range(n)):
+            for k in range(i + 1, n):
+                y[i] = y[i] - L[k][i] * y[k]
+        solutions.append(y)
+    return solutions
+
+
+def control_affine_terms(chi, dchi, p, beta: float = 0.0) -> tuple[list, list]:
+    """(f, g) with chidd = f + g tau (5.98) at (chi, chid) for the constants ``p``: f as 6 entries, g as 6 rows of
+    3; elementwise, so each entry of ``chi`` and ``dchi`` may be a float or an (N,) array of states (then so is
+    each entry of f and g). The reduced system (5.90) solved in the tangent coordinates of the module docstring."""
+    q0, q1, q2, q3 = q = chi[2:6]
+    dq = dchi[2:6]
+    M, h, Q = gen.equations_of_motion(chi, dchi, p)
+    E = ((-q1, q0, q3, -q2), (-q2, -q3, q0, q1), (-q3, q2, -q1, q0))  # the columns of Phi(q)[:, 1:] (H.15)
+
+    def tangent(v):  # E^T v
+        return [e[0] * v[0] + e[1] * v[1] + e[2] * v[2] + e[3] * v[3] for e in E]
+
+    qq = q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3
+    rho = -(dq[0] * dq[0] + dq[1] * dq[1] + dq[2] * dq[2] + dq[3] * dq[3]) \
+        - beta * (q0 * dq[0] + q1 * dq[1] + q2 * dq[2] + q3 * dq[3]) - 0.5 * beta * beta * (qq - 1.0)  # (5.88)
+    c = [rho * v / qq for v in q]  # the quaternion part of c
+    ME = [tangent(row[2:6]) for row in M]  # (M T)'s last three columns, by rows
+    EME = [tangent((ME[2][k], ME[3][k], ME[4][k], ME[5][k])) for k in range(3)]  # E^T M_qq E, by columns
+    N = [[M[0][0]], [M[1][0], M[1][1]], *([ME[0][k], ME[1][k], *EME[k][:k + 1]] for k in range(3))]  # lower triangle
+    # the right-hand sides -h - M c (for f) and the columns of Q (for g), projected by T^T
+    free = [-h[i] - (row[2] * c[0] + row[3] * c[1] + row[4] * c[2] + row[5] * c[3]) for i, row in enumerate(M)]
+    columns = [free, *([row[j] for row in Q] for j in range(3))]
+    u_f, *u_g = solve_positive_definite(N, [[b[0], b[1], *tangent(b[2:6])] for b in columns])
+
+    def quaternion_part(u):  # E w
+        return [E[0][j] * u[2] + E[1][j] * u[3] + E[2][j] * u[4] for j in range(4)]
+
+    f = [u_f[0], u_f[1], *(e + v for e, v in zip(quaternion_part(u_f), c))]
+    g_columns = [[u[0], u[1], *quaternion_part(u)] for u in u_g]
+    return f, [[column[i] for column in g_columns] for i in range(6)]
 
 
 def projection(q) -> np.ndarray:
@@ -157,14 +252,14 @@ class KugleAnalytic:
         return np.linalg.solve(M_t, rhs)
 
     def control_affine(self, x) -> tuple[np.ndarray, np.ndarray]:
-        """(f, g) with chidd = f + g tau (5.98): f (6,), g (6 x 3)."""
-        M_t, h_t, Q_t, row = self._reduced(np.asarray(x, dtype=float))
-        rhs = np.zeros((6, 4))
-        rhs[:5, 0] = -h_t
-        rhs[5, 0] = row
-        rhs[:5, 1:] = Q_t
-        sol = np.linalg.solve(M_t, rhs)
-        return sol[:, 0], sol[:, 1:]
+        """(f, g) with chidd = f + g tau (5.98): f (6,), g (6 x 3), from :meth:`control_affine_terms`."""
+        f, g = self.control_affine_terms(np.asarray(x, dtype=float).tolist())
+        return np.array(f), np.array(g)
+
+    def control_affine_terms(self, x) -> tuple[list, list]:
+        """:func:`control_affine_terms` at the state ``x`` (5.97), a sequence of its 12 entries (floats, or (N,)
+        arrays for N states: elementwise)."""
+        return control_affine_terms(x[0:6], x[6:12], self.p, self.beta)
 
     def derivative(self, x, tau=None) -> np.ndarray:
         """x_dot = [chid; chidd] (5.99)."""

@@ -18,6 +18,7 @@ import numpy as np
 
 from cubli_mj import quaternion as quat
 from cubli_mj.elementwise import acos, clip
+from cubli_mj.robots.kugle.analytic import pure_product
 
 QPOS_LABELS = ("x", "y", "z", "qk_w", "qk_x", "qk_y", "qk_z", "qr_w", "qr_x", "qr_y", "qr_z")
 QVEL_LABELS = ("vx", "vy", "vz", "wk_x", "wk_y", "wk_z", "w_x", "w_y", "w_z")
@@ -38,15 +39,23 @@ def body_tilt(qpos) -> float:
     return acos(clip(1.0 - 2.0 * (x * x + y * y), -1.0, 1.0))
 
 
+def thesis_state_entries(qpos, qvel) -> list:
+    """The 12 entries of the thesis's state (5.97) of MuJoCo's (qpos, qvel): ball position and velocity, the
+    body's world attitude q = q_K' o q_rel and qd = 1/2 q o [0, ^B omega_B] (H.49), ^B omega_B = R_rel^T w_k +
+    omega_rel. (The ball's own rotation is dropped.) Elementwise (``cubli_mj/elementwise.py``): floats for one
+    state, or an (N,) array per entry for the transposed (nq, N), (nv, N) states of a fleet."""
+    q = body_quaternion(qpos)
+    w, x, y, z = qpos[7], qpos[8], qpos[9], qpos[10]  # q_rel
+    v1, v2, v3 = qvel[3], qvel[4], qvel[5]  # w_k, in the ball's frame
+    omega = (qvel[6] + (1.0 - 2.0 * (y * y + z * z)) * v1 + 2.0 * (x * y + w * z) * v2 + 2.0 * (x * z - w * y) * v3,
+             qvel[7] + 2.0 * (x * y - w * z) * v1 + (1.0 - 2.0 * (x * x + z * z)) * v2 + 2.0 * (y * z + w * x) * v3,
+             qvel[8] + 2.0 * (x * z + w * y) * v1 + 2.0 * (y * z - w * x) * v2 + (1.0 - 2.0 * (x * x + y * y)) * v3)
+    return [qpos[0], qpos[1], *q, qvel[0], qvel[1], *(0.5 * v for v in pure_product(q, omega))]
+
+
 def thesis_state(qpos, qvel) -> np.ndarray:
-    """The thesis's state (5.97) of MuJoCo's (qpos, qvel): ball position and velocity, the body's world attitude
-    q = q_K' o q_rel and qd = 1/2 q o [0, ^B omega_B] (H.49). (The ball's own rotation is dropped.)"""
-    qpos, qvel = np.asarray(qpos, dtype=float), np.asarray(qvel, dtype=float)
-    qb, q_rel = qpos[3:7], qpos[7:11]
-    q = quat.multiply(qb, q_rel)
-    omega_b = quat.rotate(quat.conjugate(q_rel), qvel[3:6]) + qvel[6:9]
-    qd = 0.5 * quat.multiply(q, np.concatenate([[0.0], omega_b]))
-    return np.concatenate([qpos[0:2], q, qvel[0:2], qd])
+    """The thesis's state (5.97) of MuJoCo's (qpos, qvel) as an array (:func:`thesis_state_entries`)."""
+    return np.array(thesis_state_entries(np.asarray(qpos, dtype=float), np.asarray(qvel, dtype=float)))
 
 
 def thesis_accelerations(qpos, qvel, qacc) -> np.ndarray:
@@ -72,17 +81,25 @@ def thesis_accelerations(qpos, qvel, qacc) -> np.ndarray:
 
 class OnThesisState:
     """A Kugle controller of ``controllers/kugle/`` (which work on the thesis's state (5.97)) fed from a MuJoCo
-    model's (qpos, qvel) through that model's boundary conversion ``to_thesis_state`` (:func:`thesis_state` for
-    the ideal variant, ``rollers.thesis_state`` for the rollers variant)."""
+    model's (qpos, qvel) through that model's elementwise boundary conversion ``to_thesis_state``
+    (:func:`thesis_state_entries` for the ideal variant, ``rollers.thesis_state_entries`` for the rollers variant).
 
-    def __init__(self, controller, to_thesis_state=thesis_state):
+    Elementwise when the controller is: it then gets the state's 12 entries (floats, or the fleet's (N,) arrays) and
+    its output is passed on as it is; any other controller gets the state as an array and returns a list of
+    floats."""
+
+    def __init__(self, controller, to_thesis_state=thesis_state_entries):
         self.controller = controller
         self.to_thesis_state = to_thesis_state
         self.name = controller.name
         self.gains = getattr(controller, "gains", None)
+        self.elementwise = getattr(controller, "elementwise", False)
 
     def reset(self) -> None:
         self.controller.reset()
 
     def __call__(self, t, qpos, qvel):
-        return np.asarray(self.controller(t, self.to_thesis_state(qpos, qvel))).tolist()
+        x = self.to_thesis_state(qpos, qvel)
+        if self.elementwise:
+            return self.controller(t, x)
+        return np.asarray(self.controller(t, np.array(x)), dtype=float).tolist()

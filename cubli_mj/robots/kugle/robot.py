@@ -31,7 +31,7 @@ class Variant:
 
     to_xml: Callable  # (params) -> MJCF text
     compile_xml: Callable | None  # (xml) -> MjModel; None: MuJoCo's plain compile
-    thesis_state: Callable  # (qpos, qvel) -> the thesis's state (5.97)
+    thesis_state: Callable  # (qpos, qvel) -> the 12 entries of the thesis's state (5.97), elementwise
     body_quaternion: Callable  # (qpos) -> the body's attitude in the world
     tilt_rad: Callable  # (qpos) -> the body's tilt [rad]
     rest_state: Callable  # (params, q_body) -> (qpos, qvel) at rest with the body at attitude q_body
@@ -51,9 +51,10 @@ def _rollers_rest_state(params: Params, q_body):
 
 
 VARIANTS = {
-    "ideal": Variant(builder.to_xml, builder.model_from_xml, conventions.thesis_state, conventions.body_quaternion,
-                     conventions.body_tilt, _ideal_rest_state, sensors=True, labels_fit=True),
-    "rollers": Variant(rollers.to_xml, None, rollers.thesis_state, rollers.body_quaternion,
+    "ideal": Variant(builder.to_xml, builder.model_from_xml, conventions.thesis_state_entries,
+                     conventions.body_quaternion, conventions.body_tilt, _ideal_rest_state, sensors=True,
+                     labels_fit=True),
+    "rollers": Variant(rollers.to_xml, None, rollers.thesis_state_entries, rollers.body_quaternion,
                        rollers.body_tilt, _rollers_rest_state, sensors=False, labels_fit=False),
 }
 

@@ -68,10 +68,11 @@ import math
 import numpy as np
 
 from cubli_mj import quaternion as quat
-from cubli_mj.elementwise import acos, clip
+from cubli_mj.elementwise import acos, clip, sqrt
 from cubli_mj.mjcf_util import mjcf
 from cubli_mj.params import Params
 from cubli_mj.robots.kugle import builder
+from cubli_mj.robots.kugle.analytic import pure_product
 from cubli_mj.robots.kugle.conventions import OnThesisState
 from cubli_mj.robots.kugle.plant import KuglePlant
 
@@ -284,13 +285,20 @@ def body_tilt(qpos) -> float:
     return acos(clip(1.0 - 2.0 * (x * x + y * y) / n2, -1.0, 1.0))
 
 
+def thesis_state_entries(qpos, qvel) -> list:
+    """The 12 entries of the thesis's state (5.97) of this model's (qpos, qvel): the ball centre's x, y and
+    velocity, the body's world attitude q (the body free joint's quaternion, normalized) and
+    qd = 1/2 q o [0, ^B omega_B] (H.49). Elementwise, as ``conventions.thesis_state_entries``."""
+    w, x, y, z = qpos[10], qpos[11], qpos[12], qpos[13]
+    n = sqrt(w * w + x * x + y * y + z * z)
+    q = (w / n, x / n, y / n, z / n)
+    qd = pure_product(q, (qvel[9], qvel[10], qvel[11]))
+    return [qpos[0], qpos[1], *q, qvel[0], qvel[1], *(0.5 * v for v in qd)]
+
+
 def thesis_state(qpos, qvel) -> np.ndarray:
-    """The thesis's state (5.97) of this model's (qpos, qvel): the ball centre's x, y and velocity, the body's
-    world attitude q (the body free joint's quaternion) and qd = 1/2 q o [0, ^B omega_B] (H.49)."""
-    qpos, qvel = np.asarray(qpos[:14], dtype=float), np.asarray(qvel[:12], dtype=float)
-    q = qpos[10:14] / np.linalg.norm(qpos[10:14])
-    qd = 0.5 * quat.multiply(q, np.concatenate([[0.0], qvel[9:12]]))
-    return np.concatenate([qpos[0:2], q, qvel[0:2], qd])
+    """The thesis's state (5.97) of this model's (qpos, qvel) as an array (:func:`thesis_state_entries`)."""
+    return np.array(thesis_state_entries(np.asarray(qpos, dtype=float), np.asarray(qvel, dtype=float)))
 
 
 def omega_rel(qpos, qvel) -> np.ndarray:
@@ -331,4 +339,4 @@ def initial_state(params: Params, model, q_body, ball_quat=(1.0, 0.0, 0.0, 0.0))
 
 def on_rollers_state(controller):
     """A Kugle controller of ``controllers/kugle/`` fed from this model's state (see conventions.OnThesisState)."""
-    return OnThesisState(controller, thesis_state)
+    return OnThesisState(controller, thesis_state_entries)
