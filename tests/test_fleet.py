@@ -16,7 +16,8 @@ from cubli_mj.simulation import MotorLimits
 PAIRS = [(robot, controller) for robot in ROBOTS for controller in get_robot(robot).controllers]
 #: the shipped laws written elementwise (run by the fleet as they are); the others run one instance per run
 ELEMENTWISE = {("cubli", c) for c in ("nonlinear", "nonlinear-angle", "nonlinear-attitude", "linear", "backstepping")} | {
-    ("pendulum6dof", c) for c in ("lqr", "lqr-exact", "lqr-exact-wheels")}
+    ("pendulum6dof", c) for c in ("lqr", "lqr-exact", "lqr-exact-wheels")} | {
+    ("kugle", c) for c in ("smc", "lqr", "velocity-lqr")}
 
 
 def random_states(n: int, seed: int = 0):
@@ -30,8 +31,9 @@ def random_states(n: int, seed: int = 0):
     return qpos, qvel
 
 
+# (the Kugle's state is laid out otherwise: its laws are checked at random states in tests/test_fleet_kugle.py)
 @pytest.mark.parametrize("robot, name, overrides", sorted(
-    [(r, c, ()) for r, c in ELEMENTWISE] + [("cubli", c, ("controller.reference=min_jerk_yaw",))
+    [(r, c, ()) for r, c in ELEMENTWISE if r != "kugle"] + [("cubli", c, ("controller.reference=min_jerk_yaw",))
                                             for r, c in ELEMENTWISE if r == "cubli" and c != "backstepping"]))
 def test_elementwise_laws_equal_their_scalar_form(robot, name, overrides):
     """At 1,000 random states and times the law on arrays equals the law on floats to 1e-12 (relative to the
