@@ -40,7 +40,7 @@ LAYER_RULES = [
                            *(f"cubli_mj.robots.{r}" for r in ROBOTS))],
     *[(p, 3, L3) for p in ("cubli_mj.run", "cubli_mj.sim", "cubli_mj.fleet", "cubli_mj.fleet_estimation")],
     *[(p, 4, L4) for p in ("cubli_mj.robots.*.crosscheck", "cubli_mj.robots.*.lqr_report",
-                           "cubli_mj.experiments", "cubli_mj.sweeps")],
+                           "cubli_mj.experiments", "cubli_mj.sweeps", "cubli_mj.regions")],
     *[(p, 5, L5) for p in ("cubli_mj.api", "cubli_mj", "cubli_mj.bench")],
     *[(p, 6, L6) for p in ("cubli_mj.cli", "cubli_mj.view")],
 ]

@@ -146,8 +146,7 @@ def test_ch13_changed_plant(outcomes):
     assert o.details["peak_roll_error_changed_from_2deg_deg"]["lqr"] == pytest.approx(0.518, abs=5e-3)
     growth = o.details["error_growth_over_nominal"]
     assert growth["smc"] == pytest.approx(2.10, abs=0.05) and growth["lqr"] == pytest.approx(2.16, abs=0.05)
-    assert o.details["lqr_zero_reference_recovers_from"] == {"nominal 9.8 deg": True, "nominal 10 deg": False,
-                                                             "changed 8.6 deg": True, "changed 8.8 deg": False}
+    assert "lqr_zero_reference_recovers_from" not in o.details  # kugle-ch13-start-limits finds the limits
 
 
 def test_estimators(outcomes):

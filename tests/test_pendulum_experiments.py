@@ -24,8 +24,9 @@ def verdicts(outcome):
 
 def test_registered_names():
     names = [e.name for e in pe.EXPERIMENTS]
-    assert names == ["pendulum-fig7", "pendulum-fig8", "pendulum-fig11", "pendulum-recovery-limit"]
-    assert [e.slow for e in pe.EXPERIMENTS] == [False, False, False, True]
+    assert names == ["pendulum-fig7", "pendulum-fig8", "pendulum-fig11", "pendulum-recovery-limit",
+                     "pendulum-region-of-attraction"]
+    assert [e.slow for e in pe.EXPERIMENTS] == [False] * 5
     assert all(e.robot == "pendulum6dof" for e in pe.EXPERIMENTS)
     assert all(ex.get_experiment(e.name) is e for e in pe.EXPERIMENTS)  # collected by the registry
 
@@ -120,23 +121,33 @@ def test_settling_times_none_when_a_run_ends_outside_the_band():
     assert pe.settling_times(SimpleNamespace(t=t), x) == [None, pytest.approx(0.5), 0.0]
 
 
-@pytest.mark.slow
 def test_recovery_limit(tmp_path):
-    """Bisection (6 steps, 10 s runs): no limits, not falling: lqr 88.73 deg, lqr-exact 80.99 deg (within 0.1 deg
-    after 10 s: 88.73 and 70.16); torque only: 83.5 and 58.75; assumed motors: 5.41 and 5.27 (predicted by the
-    wheels' momentum capacity 5.41)."""
+    """k-section on fleets (two rounds of seven: the six bisections' 1/64 of each bracket, and their very
+    brackets): no limits, not falling: lqr 88.73 deg, lqr-exact 80.99 deg (within 0.1 deg after 10 s: 88.73 and
+    70.16); torque only: 83.5 and 58.75; assumed motors: 5.41 and 5.27 (predicted by the wheels' momentum
+    capacity 5.41). Each limit found on the fleet is confirmed by single runs (Sim.run) just inside and just
+    outside it."""
     e, o = outcome_of("pendulum-recovery-limit")
     ex.write(e, o, tmp_path, 1.0)
     assert (tmp_path / "recovery-limit.png").exists() and (tmp_path / "run.rrd").exists()
     assert verdicts(o) == [ex.DIFFERS, ex.NOT_COMPARABLE]
     d = o.details
     free = d["no_limits_not_falling_deg"]
-    assert free["lqr"]["recovers"] == pytest.approx(88.73, abs=0.01)
-    assert free["lqr-exact"]["recovers"] == pytest.approx(80.99, abs=0.8)
+    assert free["lqr"] == {"recovers": 88.7265625, "fails": 89.5}
+    assert free["lqr-exact"] == {"recovers": 80.9921875, "fails": 81.765625}
     lim = d["limits_deg"]
-    assert lim["no limits"]["lqr-exact"]["recovers"] == pytest.approx(70.16, abs=0.8)
-    assert lim["torque only"]["lqr"]["recovers"] == pytest.approx(83.5, abs=0.8)
-    assert lim["torque only"]["lqr-exact"]["recovers"] == pytest.approx(58.75, abs=0.8)
-    assert lim["assumed motors"]["lqr"]["recovers"] == pytest.approx(5.41, abs=0.05)
-    assert lim["assumed motors"]["lqr-exact"]["recovers"] == pytest.approx(5.27, abs=0.05)
+    assert lim["no limits"]["lqr-exact"] == {"recovers": 70.1640625, "fails": 70.9375}
+    assert lim["torque only"]["lqr"] == {"recovers": 83.5, "fails": 84.25}
+    assert lim["torque only"]["lqr-exact"] == {"recovers": 58.75, "fails": 59.5}
+    assert lim["assumed motors"]["lqr"] == {"recovers": 5.40625, "fails": 5.453125}
+    assert lim["assumed motors"]["lqr-exact"] == {"recovers": 5.265625, "fails": 5.3125}
     assert d["momentum_capacity_limit_predicted_deg"] == pytest.approx(5.41, abs=0.01)
+    assert set(d["k_section"]["runs"].values()) == {16}
+    # the fleet's limits against single runs on either side of them
+    for name, controller, criterion in (("assumed motors", "lqr-exact", "settled"),
+                                        ("no limits", "lqr-exact", "no falls")):
+        params = ex.base_params("pendulum6dof", pe.RECOVERY_LIMITS[name][0])
+        found = (lim[name] if criterion == "settled" else free)[controller]
+        settle = criterion == "settled"
+        assert pe.recovers(params, controller, found["recovers"], settle=settle)
+        assert not pe.recovers(params, controller, found["fails"], settle=settle)

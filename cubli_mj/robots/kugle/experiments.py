@@ -820,8 +820,6 @@ def ch13_changed_plant() -> ex.Outcome:
                               f"{growth['smc']:.2f} x, LQR {growth['lqr']:.2f} x",
                     if_differs="the two controllers' errors grow by different factors"),
     ]
-    limits = {f"{plant} {start:g} deg": stabilizes("lqr", plant, start)
-              for plant, start in (("nominal", 9.8), ("nominal", START_DEG), ("changed", 8.6), ("changed", 8.8))}
     names = ("sliding mode", "LQR")
     figures = {"fig13-4": _roll_errors("Kugle Fig. 13.4: roll tracking error, changed plant, from (2, -2, 2) deg",
                                        [near["smc"], near["lqr"]], names),
@@ -832,9 +830,9 @@ def ch13_changed_plant() -> ex.Outcome:
                        "smc_changed_from_10deg_roll_error_deg": roll_error(far_smc),
                        "lqr_changed_from_10deg_diverged_at_s": float(far_lqr.t[-1]),
                        "rms_torque_changed_from_2deg_Nm": {c: rms_torque(near[c]) for c in near},
-                       "lqr_zero_reference_recovers_from": limits,
                        "note": "docs/errata.md K5: with the zero reference the nominal LQR's region ends at about "
-                               "9.9 deg (8.7 deg on the changed plant), so 10 deg is at its limit even nominally"})
+                               "9.9 deg (8.7 deg on the changed plant), so 10 deg is at its limit even nominally; "
+                               "kugle-ch13-start-limits finds every controller's limits on both plants"})
 
 
 # --- App. M.9 / N.8: the controllers on the estimators --------------------------------------------------------------
@@ -974,6 +972,231 @@ def estimators_in_the_loop() -> ex.Outcome:
                                "the ball never exceeds the peak speed above, so it cannot test N.8's 0.2 m/s"})
 
 
+# --- §13.1.1's start-angle limits and the regions of attraction, on the fleet ------------------------------------
+
+#: the k-section of the largest start (X, -X, X) at rest each controller stabilizes (cubli_mj/regions.py): the
+#: bracket, LIMIT_POINTS starts per round (the first round also runs the bracket's ends), LIMIT_ROUNDS rounds:
+#: the bracket narrows (7 + 1)^2 = 64 times, to 0.22 deg
+LIMIT_BRACKET_DEG = (1.0, 15.0)
+LIMIT_POINTS, LIMIT_ROUNDS = 7, 2
+LIMIT_CONTROLLERS = ("smc", "lqr", "velocity-lqr")
+#: the zero reference (§10.3's balance from a start) for :func:`stabilizes`'s 4 s; the sine reference (§13.1.1's
+#: own test: the 0.5 Hz, 3 deg roll sine from the start) for SINE_DURATION
+LIMIT_TESTS = {"zero": 4.0, "sine": SINE_DURATION}
+
+
+def _law(controller: str, nominal, reference):
+    """The ``controller`` (smc, lqr) built from ``nominal`` tracking ``reference``, fed from the ideal model's
+    (qpos, qvel), without :class:`Logged`'s bookkeeping (a fleet calls it on arrays)."""
+    from cubli_mj.robots.kugle.robot import variant
+
+    if controller == "smc":
+        law = SlidingModeController.from_params(nominal, reference=reference)
+    elif controller == "lqr":
+        law = BalanceLQR(KuglePlant.from_params(nominal), reference=reference, rate_hz=nominal.controller.rate_hz)
+    else:
+        raise ValueError(f"{controller!r}: the sine test runs the smc or the lqr")
+    return OnThesisState(law, variant(nominal).thesis_state)
+
+
+def kugle_fleet(controller: str, n: int, plants, reference: str = "zero", nominal=None):
+    """A fleet of ``n`` runs of ``controller`` built from the nominal parameters (models/kugle.toml) while run i
+    steps the plant ``plants[i]`` (a :data:`PLANTS` name); with the "zero" reference the shipped controller,
+    with "sine" the balance controller tracking :func:`sine_reference`."""
+    from cubli_mj.fleet import Fleet
+    from cubli_mj.regions import NTHREAD
+
+    nominal = ex.base_params("kugle") if nominal is None else nominal
+    made = {name: PLANTS[name](nominal) for name in set(plants)}  # one parameter set (one model) per plant
+    common = dict(params=nominal, plant_params=[made[p] for p in plants], nthread=NTHREAD)
+    if reference == "zero":
+        return Fleet("kugle", n, controller=controller, **common)
+    law = _law(controller, nominal, REFERENCES[reference]())
+    if getattr(law, "elementwise", False):
+        return Fleet("kugle", n, controller=law, **common)
+    return Fleet("kugle", n, make_controller=lambda: _law(controller, nominal, REFERENCES[reference]()), **common)
+
+
+def final_angles_deg(qpos) -> np.ndarray:
+    """(k, 3) roll, pitch, yaw [deg] of the final ``qpos`` (k, nq) of a fleet's runs."""
+    return np.degrees([euler_from_quaternion(body_quaternion(q)) for q in qpos])
+
+
+def fleet_stabilizes(controller: str, starts, reference: str = "zero", duration: float | None = None) -> np.ndarray:
+    """Per (plant, X) of ``starts``: from (X, -X, X) at rest on that plant, under the nominal ``controller``,
+    not diverged and at the end within 0.1 deg in roll and pitch (the zero reference: :func:`stabilizes`) or
+    in pitch and yaw (the sine: ch13-changed-plant's test from (2, -2, 2)); one fleet."""
+    duration = LIMIT_TESTS[reference] if duration is None else duration
+    nominal = ex.base_params("kugle")
+    fleet = kugle_fleet(controller, len(starts), [p for p, _ in starts], reference, nominal)
+    states = [start_state(PLANTS[p](nominal), x) for p, x in starts]
+    result = fleet.run(duration, states=(np.array([q for q, _ in states]), np.array([v for _, v in states])))
+    angles = np.abs(final_angles_deg(result.qpos))
+    inside = angles[:, :2] if reference == "zero" else angles[:, 1:]
+    return ~result.diverged & (inside.max(axis=1) < 0.1)
+
+
+def start_limits(tests=None, *, points: int = LIMIT_POINTS, rounds: int = LIMIT_ROUNDS) -> dict:
+    """{(reference, controller, plant): :class:`cubli_mj.regions.KSection`} of the largest X each controller
+    stabilizes from (X, -X, X) on the nominal and the changed plant. ``tests`` lists (reference, controller)
+    pairs (default: every controller with the zero reference, the lqr with the sine); each round
+    is one fleet per pair, both plants in it."""
+    from cubli_mj.regions import KSection, run_searches
+
+    tests = ([("zero", c) for c in LIMIT_CONTROLLERS] + [("sine", "lqr")]) if tests is None else tests
+    searches = {(ref, c, plant): KSection(*LIMIT_BRACKET_DEG, points=points)
+                for ref, c in tests for plant in ("nominal", "changed")}
+
+    def evaluate(pending):
+        out = {}
+        for ref, c in dict.fromkeys(k[:2] for k in pending):
+            keys = [k for k in pending if k[:2] == (ref, c)]
+            starts = [(k[2], float(x)) for k in keys for x in pending[k]]
+            ok = iter(fleet_stabilizes(c, starts, ref))
+            for k in keys:
+                out[k] = np.array([next(ok) for _ in pending[k]])
+        return out
+
+    run_searches(searches, evaluate, rounds)
+    return searches
+
+
+def _bracket(search) -> str:
+    if search.lo is None:
+        return f"none (fails from {search.hi:.2f} deg)"
+    return f"{search.lo:.2f} deg (beyond the bracket)" if search.hi is None else f"{search.lo:.2f}-{search.hi:.2f} deg"
+
+
+def ch13_start_limits() -> ex.Outcome:
+    """§13.1.1: how far the start (X, -X, X) can go before the LQR (and the SMC, and the velocity LQR) no longer
+    stabilizes the nominal and the changed plant, by k-section on fleets."""
+    found = start_limits()
+    lq_c, lq_n = found["sine", "lqr", "changed"], found["sine", "lqr", "nominal"]
+
+    def text(ref):
+        names = LIMIT_CONTROLLERS if ref == "zero" else ("lqr",)
+        return "; ".join(f"{c}: nominal {_bracket(found[ref, c, 'nominal'])}, changed "
+                         f"{_bracket(found[ref, c, 'changed'])}" for c in names)
+
+    between = lq_c.lo is not None and lq_c.lo >= SMALL_START_DEG and lq_c.hi is not None and lq_c.hi <= START_DEG
+    nominal_ok = lq_n.lo is not None and lq_n.lo >= START_DEG
+    zero_lqr = found["zero", "lqr", "nominal"]
+    claims = [
+        ex.holds("with the changed parameters 'the initial conditions can be reduced to reach a point where the LQR "
+                 "controller is again able to stabilize the system' (§13.1.1): that point lies between (2, -2, 2) "
+                 "and (10, -10, 10) deg", "the changed plant's largest X stabilized (sine test), 2 <= X < 10 [deg]",
+                 between, evidence=f"LQR on the changed plant: {_bracket(lq_c)}",
+                 if_differs="the LQR's limit on the changed plant is not between the thesis's two starts"),
+        ex.holds("with the nominal parameters the LQR stabilizes from the same initial conditions (10, -10, 10) deg "
+                 "(§13.1: 'the same references and initial conditions are used'); the changed plant is what takes "
+                 "them out of its reach (§13.1.1)", "the nominal plant's largest X stabilized (sine test) >= 10 deg",
+                 nominal_ok, evidence=f"LQR on the nominal plant: {_bracket(lq_n)}, changed {_bracket(lq_c)}",
+                 if_differs="the nominal LQR does not reach 10 deg either"),
+        ex.not_comparable("(the same limits with the zero reference: the balance from a start of §10.3, the "
+                          "controllers as shipped)", "largest X stabilized, zero reference, nominal / changed "
+                          "[deg]: smc, lqr, velocity-lqr", None,
+                          [[found["zero", c, p].lo for p in ("nominal", "changed")] for c in LIMIT_CONTROLLERS],
+                          "the thesis states the starts for its sine test only; with the zero reference: "
+                          + text("zero")
+                          + f". Without the sine's roll the nominal LQR's limit is {_bracket(zero_lqr)}: the "
+                            "(10, -10, 10) start is at its edge even nominally (docs/errata.md K5)"),
+    ]
+    # the LQR on the changed plant at the edge, on the single path, for the log and the figure
+    base = ex.base_params("kugle")
+    edge = [run_scenario(f"lqr sine changed plant from {x:.2f} deg ({kind})", "lqr", changed_plant(base), base,
+                         sine_reference(), x, SINE_DURATION)
+            for x, kind in ((lq_c.lo, "largest stabilized"), (lq_c.hi, "smallest lost")) if x is not None]
+    fig, axes = ex.figure(1, 2, "Kugle §13.1.1: largest start (X, -X, X) stabilized, by k-section", row_height_in=3.2)
+    for k, (ref, ax) in enumerate(zip(("zero", "sine"), axes[0])):
+        names = LIMIT_CONTROLLERS if ref == "zero" else ("lqr",)
+        for j, plant in enumerate(("nominal", "changed")):
+            lo = [found[ref, c, plant].lo or 0.0 for c in names]
+            hi = [found[ref, c, plant].hi or LIMIT_BRACKET_DEG[1] for c in names]
+            xs = np.arange(len(names)) + (j - 0.5) * 0.35
+            ax.bar(xs, lo, width=0.35, label=f"{plant} plant", color=("tab:blue", "tab:orange")[j])
+            ax.errorbar(xs, lo, yerr=[np.zeros(len(lo)), np.subtract(hi, lo)], fmt="none", ecolor="k", capsize=3)
+        ax.axhline(START_DEG, color="0.4", linestyle=":", label="(10, -10, 10)")
+        ax.axhline(SMALL_START_DEG, color="0.4", linestyle="--", label="(2, -2, 2)")
+        ax.set_xticks(np.arange(len(names)), names)
+        ax.set_ylabel("largest X stabilized [deg]")
+        ax.set_title(f"{ref} reference", fontsize="small")
+        ax.legend(fontsize="x-small")
+    return ex.Outcome(claims, {"start-limits": fig}, [r.sim.logged for r in edge],
+                      {"limits_deg": {" / ".join(k): v.as_dict() for k, v in found.items()},
+                       "bracket_deg": list(LIMIT_BRACKET_DEG), "points_per_round": LIMIT_POINTS,
+                       "rounds": LIMIT_ROUNDS, "durations_s": LIMIT_TESTS})
+
+
+#: the region of attraction: (X, -X, X) at rest, 0-16 deg in 2 deg steps, its rotation from upright turned about
+#: the vertical in 12 directions (cubli_mj/regions.py; the yaw part of the start stays), zero reference, 5 s
+#: (the velocity LQR settles in up to ~3.7 s)
+ROA_TILTS_DEG = np.arange(0.0, 16.0 + 1e-9, 2.0)
+ROA_DIRECTIONS_DEG = np.arange(0.0, 360.0, 30.0)
+ROA_DURATION_S = 5.0
+
+
+def kugle_region(controller: str):
+    """The :class:`cubli_mj.regions.Region` of ``controller`` (zero reference) on the nominal plant over the ROA
+    grid."""
+    from cubli_mj import regions
+
+    nominal = ex.base_params("kugle")
+    plant = KuglePlant.from_params(nominal)
+    tilts, directions = regions.grid(ROA_TILTS_DEG, ROA_DIRECTIONS_DEG)
+    states = []
+    for x, d in zip(tilts, directions):
+        a = math.radians(x)
+        q = regions.turned_attitude(quaternion_from_euler(a, -a, a), np.array([1.0, 0.0, 0.0, 0.0]), math.radians(d))
+        states.append(builder.mujoco_state(plant, KugleAnalytic.state(q=q)))
+    start = (np.array([s[0] for s in states]), np.array([s[1] for s in states]))
+    return regions.run_region(controller, "kugle", controller, tilts, directions, start, duration=ROA_DURATION_S,
+                              params=nominal)
+
+
+def region_of_attraction() -> ex.Outcome:
+    """Every Kugle controller's region of attraction from rest (zero reference), nominal plant."""
+    from cubli_mj import regions
+
+    names = ROBOT.controllers
+    found = {c: kugle_region(c) for c in names}
+
+    def numbers(region):
+        s = region.summary()
+        per = [v for v in s["largest_tilt_by_direction_deg"].values() if v is not None]
+        return (f"{s['recovered']} of {s['runs']} starts ({100 * s['fraction_recovered']:.1f} %), largest X recovered "
+                f"in every direction {s['largest_tilt_recovered_in_every_direction_deg']} deg "
+                f"({min(per, default=0):g}-{max(per, default=0):g} by direction), {s['fell']} fell")
+
+    grid_text = (f"(X, -X, X) {ROA_TILTS_DEG[0]:g}-{ROA_TILTS_DEG[-1]:g} deg in {ROA_TILTS_DEG[1]:g} deg steps x "
+                 f"{len(ROA_DIRECTIONS_DEG)} directions, zero reference, {ROA_DURATION_S:g} s")
+    claims = [
+        ex.not_comparable("§13.3: 'the inclination operating envelope is fairly small ... the system will always be "
+                          "within close proximity of the linearization point', where 'a well-tuned LQR ... will "
+                          "perform just as well or even better' than the SMC", "largest X recovered in every "
+                          "direction, SMC / LQR [deg]", None,
+                          [found["smc"].largest_in_every_direction(), found["lqr"].largest_in_every_direction()],
+                          f"the thesis gives the envelope no number; SMC: {numbers(found['smc'])}; LQR: "
+                          f"{numbers(found['lqr'])}; {grid_text}"),
+        *[ex.not_comparable(f"(no seed number) the region of attraction of '{c}'", "starts recovered [fraction], "
+                            "the largest X recovered in every direction [deg]", None,
+                            [found[c].fraction, found[c].largest_in_every_direction()],
+                            f"{numbers(found[c])}; {grid_text}") for c in names],
+    ]
+    fig = regions.region_figure("Kugle: regions of attraction from (X, -X, X) at rest\n(X [deg] outwards, the "
+                                "direction it is turned to around)", found, columns=2, tilt_max=ROA_TILTS_DEG[-1])
+    smc = found["smc"]
+    logged = []
+    for row, kind in zip(smc.boundary(smc.worst_direction()), ("last recovered", "first failed")):
+        if row is not None:
+            logged.append(ex.logged_run("kugle", f"smc: {kind}, X = {smc.tilt_deg[row]:g} deg turned "
+                                        f"{smc.direction_deg[row]:g} deg", ROA_DURATION_S, controller="smc",
+                                        state=(smc.start[0][row], smc.start[1][row])).logged)
+    return ex.Outcome(claims, {"region-of-attraction": fig}, logged,
+                      {"controllers": {c: r.summary() for c, r in found.items()},
+                       "grid": {"tilts_deg": ROA_TILTS_DEG.tolist(), "directions_deg": ROA_DIRECTIONS_DEG.tolist(),
+                                "duration_s": ROA_DURATION_S}})
+
+
 EXPERIMENTS = [
     ex.Experiment("kugle-ch10-smc-step", "kugle", f"{SOURCE} §10.3, Figs. 10.2-10.4",
                   "SMC, zero reference from (10, -10, 10) deg", ch10_smc_step),
@@ -993,4 +1216,8 @@ EXPERIMENTS = [
                   "SMC against balance LQR on the changed plant", ch13_changed_plant),
     ex.Experiment("kugle-estimators", "kugle", f"{SOURCE} App. M.9, N.8, Fig. M.13",
                   "the SMC on the QEKF and the velocity LQR on the QEKF and VEKF", estimators_in_the_loop),
+    ex.Experiment("kugle-ch13-start-limits", "kugle", f"{SOURCE} §13.1.1",
+                  "the largest start each controller stabilizes, nominal and changed plant", ch13_start_limits),
+    ex.Experiment("kugle-region-of-attraction", "kugle", f"{SOURCE} §13.3",
+                  "every controller's region of attraction from rest", region_of_attraction),
 ]

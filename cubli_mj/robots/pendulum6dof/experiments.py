@@ -440,7 +440,7 @@ def fig11() -> ex.Outcome:
 
 
 # --- the domain of stability ---------------------------------------------------------------------------------
-#: the limit sets of the recovery sweep: (overrides, bisection bracket [deg]: recovers at lo, fails at hi)
+#: the limit sets of the recovery sweep: (overrides, search bracket [deg]: recovers at lo, fails at hi)
 RECOVERY_LIMITS = {
     # the paper's model: no motors at all; the divergence check just short of the horizontal
     "no limits": (("motor.no_load_speed=1e9", "motor.torque_limit=1e9", "simulation.divergence_tilt_deg=89.99"),
@@ -450,8 +450,14 @@ RECOVERY_LIMITS = {
     # the parameter file's assumed motors: the wheels' momentum capacity J_r w_nl binds
     "assumed motors": ((), (4.0, 7.0)),
 }
-RECOVERY_STEPS = 6
+#: the k-section of each limit (cubli_mj/regions.py): RECOVERY_POINTS starts per round inside the bracket (the
+#: first round also runs the bracket's ends), RECOVERY_ROUNDS rounds: the bracket narrows (7 + 1)^2 = 64 times,
+#: as the six bisection steps this experiment ran before did
+RECOVERY_POINTS, RECOVERY_ROUNDS = 7, 2
 RECOVERY_DURATION_S = 10.0
+#: the criteria of a recovery: "settled" (not fallen, and within 0.1 deg of upright in all three angles over
+#: the last second) and "no falls" (not fallen: a slow recovery is still inside the domain)
+CRITERIA = ("settled", "no falls")
 
 
 def recovers(params, controller: str, tilt_deg: float, duration: float = RECOVERY_DURATION_S,
@@ -466,10 +472,11 @@ def recovers(params, controller: str, tilt_deg: float, duration: float = RECOVER
     return bool(np.abs(angles).max() < math.radians(BAND_DEG))
 
 
-def largest_recovered_tilt(params, controller: str, lo: float, hi: float, steps: int = RECOVERY_STEPS,
+def largest_recovered_tilt(params, controller: str, lo: float, hi: float, steps: int = 6,
                            duration: float = RECOVERY_DURATION_S, settle: bool = True) -> tuple[float, float | None]:
-    """(lo, hi) after ``steps`` bisections: recovers (:func:`recovers`) from lo, not from hi; hi None when it
-    recovers from the whole bracket."""
+    """(lo, hi) after ``steps`` bisections of single runs (:func:`recovers`): recovers from lo, not from hi; hi
+    None when it recovers from the whole bracket. (The experiment searches on fleets instead:
+    :func:`recovery_searches`.)"""
     def ok(tilt):
         return recovers(params, controller, tilt, duration, settle)
 
@@ -483,19 +490,84 @@ def largest_recovered_tilt(params, controller: str, lo: float, hi: float, steps:
     return lo, hi
 
 
+def settled_at_the_end(qpos, period: float, window: float = 1.0) -> np.ndarray:
+    """Per run, whether phi, theta and psi stay within the 0.1 deg band over the last ``window`` seconds of the
+    recorded ``qpos`` (runs, samples, nq), sampled every ``period`` s: :func:`recovers`'s criterion."""
+    last = qpos[:, qpos.shape[1] - 1 - int(round(window / period)):, :4]
+    angles = np.array([[conventions.euler_from_quaternion(q) for q in run] for run in last]).reshape(len(qpos), -1)
+    return np.abs(angles).max(axis=1) < math.radians(BAND_DEG)
+
+
+def fleet_recovers(controller: str, starts, duration: float = RECOVERY_DURATION_S, *,
+                   nthread: int | None = None) -> dict:
+    """:func:`recovers` for many starts at once, as one fleet (cubli_mj/fleet.py): ``starts`` are (limit set,
+    X) pairs, phi = theta = psi = X at rest behind that :data:`RECOVERY_LIMITS` set's motors (each run on its own
+    plant, the controller designed from the same physical parameters); returns {criterion: (k,) bool} for
+    :data:`CRITERIA`, each run judged by its own set's divergence limit."""
+    from cubli_mj.fleet import Fleet
+    from cubli_mj.regions import NTHREAD
+
+    names = sorted({name for name, _ in starts})
+    params = {name: ex.base_params(ROBOT_NAME, RECOVERY_LIMITS[name][0]) for name in names}
+    widest = max(names, key=lambda name: params[name].simulation.divergence_tilt_deg)
+    fleet = Fleet(ROBOT_NAME, len(starts), controller=controller, params=params[widest],
+                  plant_params=[params[name] for name, _ in starts], nthread=NTHREAD if nthread is None else nthread)
+    # the robot's own starts, unchecked: a bracket's end may start past the divergence limit (then it has fallen)
+    states = [fleet.robot.initial_state(fleet.params, float(x), None) for _, x in starts]
+    result = fleet.run(duration, states=(np.array([q for q, _ in states]), np.array([v for _, v in states])),
+                       record=("qpos",))
+    limit = np.array([params[name].simulation.divergence_tilt_deg for name, _ in starts])
+    up = ~result.diverged & (result.max_tilt_deg <= limit)
+    settled = np.zeros(len(starts), bool)
+    if up.any():
+        ticks = result.trajectory_qpos.shape[1] - 1
+        settled[up] = settled_at_the_end(result.trajectory_qpos[up], result.t_end / ticks)
+    return {"settled": settled, "no falls": up}
+
+
+def recovery_searches(limit_sets=None, controllers=("lqr", "lqr-exact"), *, points: int = RECOVERY_POINTS,
+                      rounds: int = RECOVERY_ROUNDS, duration: float = RECOVERY_DURATION_S) -> dict:
+    """The largest phi = theta = psi = X each controller recovers from under each limit set (names of
+    :data:`RECOVERY_LIMITS`; default all), by k-section on fleets: {(limit set, controller, criterion):
+    :class:`cubli_mj.regions.KSection`}, both :data:`CRITERIA` under "no limits", "settled" elsewhere. Each
+    round is one fleet per controller holding every search's starts (a start two searches share runs once)."""
+    from cubli_mj.regions import KSection, run_searches
+
+    limit_sets = list(RECOVERY_LIMITS) if limit_sets is None else list(limit_sets)
+    searches = {(name, c, crit): KSection(*RECOVERY_LIMITS[name][1], points=points)
+                for name in limit_sets for c in controllers
+                for crit in (CRITERIA if name == "no limits" else CRITERIA[:1])}
+
+    def evaluate(pending):
+        out = {}
+        for c in dict.fromkeys(c for _, c, _ in pending):
+            keys = [k for k in pending if k[1] == c]
+            starts = list(dict.fromkeys((k[0], float(x)) for k in keys for x in pending[k]))
+            outcome = fleet_recovers(c, starts, duration)
+            index = {start: i for i, start in enumerate(starts)}
+            for k in keys:
+                out[k] = outcome[k[2]][[index[k[0], float(x)] for x in pending[k]]]
+        return out
+
+    run_searches(searches, evaluate, rounds)
+    return searches
+
+
 def recovery_limit() -> ex.Outcome:
-    """The largest phi = theta = psi = X (at rest, wheels at rest) lqr and lqr-exact recover from, by bisection,
-    under three sets of limits (:data:`RECOVERY_LIMITS`)."""
+    """The largest phi = theta = psi = X (at rest, wheels at rest) lqr and lqr-exact recover from under three sets
+    of limits (:data:`RECOVERY_LIMITS`), by k-section on fleets (:func:`recovery_searches`)."""
 
     base = ex.base_params("pendulum6dof")
-    limits = {}
-    for name, (overrides, (lo, hi)) in RECOVERY_LIMITS.items():
-        params = ex.base_params("pendulum6dof", overrides)
-        limits[name] = {c: largest_recovered_tilt(params, c, lo, hi) for c in ("lqr", "lqr-exact")}
+    searches = recovery_searches()
+    for key, search in searches.items():
+        if search.lo is None:
+            raise ValueError(f"{key}: no recovery from the bracket's bottom {search.hi} deg")
+    limits = {name: {c: (searches[name, c, "settled"].lo, searches[name, c, "settled"].hi)
+                     for c in ("lqr", "lqr-exact")} for name in RECOVERY_LIMITS}
     # the paper's idealization again, counting only falls: a slow recovery is still inside the domain
     free = ex.base_params("pendulum6dof", RECOVERY_LIMITS["no limits"][0])
-    lo, hi = RECOVERY_LIMITS["no limits"][1]
-    no_fall = {c: largest_recovered_tilt(free, c, lo, hi, settle=False) for c in ("lqr", "lqr-exact")}
+    no_fall = {c: (searches["no limits", c, "no falls"].lo, searches["no limits", c, "no falls"].hi)
+               for c in ("lqr", "lqr-exact")}
     # one run at each controller's last recovered tilt under the paper's idealization, for the log and figure
     runs = [run(f"{c} from {limits['no limits'][c][0]:.2f} deg, no limits", c, RECOVERY_DURATION_S,
                 tilt_deg=limits["no limits"][c][0], params=free, overrides=RECOVERY_LIMITS["no limits"][0])
@@ -541,8 +613,100 @@ def recovery_limit() -> ex.Outcome:
                                       for n, d in limits.items()},
                        "no_limits_not_falling_deg": {c: {"recovers": lo, "fails": hi}
                                                       for c, (lo, hi) in no_fall.items()},
-                       "momentum_capacity_limit_predicted_deg": predicted, "bisection_steps": RECOVERY_STEPS,
+                       "momentum_capacity_limit_predicted_deg": predicted,
+                       "k_section": {"points_per_round": RECOVERY_POINTS, "rounds": RECOVERY_ROUNDS,
+                                     "runs": {" / ".join(k): s.as_dict()["runs"] for k, s in searches.items()},
+                                     "bracket_deg": {n: list(b) for n, (_, b) in RECOVERY_LIMITS.items()}},
                        "run_duration_s": RECOVERY_DURATION_S})
+
+
+# --- the region of attraction -----------------------------------------------------------------------------
+#: the starts: Fig. 7's phi = theta = psi = X at rest, that rotation from upright turned about the vertical by
+#: the direction (cubli_mj/regions.py; direction 0 is Fig. 7's own); 12 directions 30 deg apart; behind the
+#: assumed motors (the parameter file's), 0-3 deg in 1 deg steps, then to 8 deg in 0.5 deg steps: the limits lie
+#: between 3.5 and 6.5 deg (the diagonal's is 5.4 deg). (On the paper's model without motor limits every law
+#: recovers from every direction out to 80 deg: the limits there lie beyond, along the diagonal, where
+#: pendulum-recovery-limit finds them.)
+ROA_DIRECTIONS_DEG = np.arange(0.0, 360.0, 30.0)
+ROA_TILTS_DEG = np.concatenate([np.arange(0.0, 3.0 + 1e-9, 1.0), np.arange(3.5, 8.0 + 1e-9, 0.5)])
+#: 5 s runs: the slowest recovered run (lqr-exact-wheels, its wheel loop) settles in ~4 s
+ROA_DURATION_S = 5.0
+ROA_CONTROLLERS = ("lqr-exact-wheels", "lqr-exact", "lqr", "none")
+
+
+def capacity_limits_by_direction(params, directions_deg) -> dict[float, float]:
+    """Per direction, the linear loop's limit behind the wheels' momentum capacity (:func:`momentum_capacity_limit_deg`,
+    the x and y channels each needing m g z_G (2 zeta / omega_n) of their own angle): X_cap / max(|phi|, |theta|)
+    of the turned start per degree of X (linear in X for small X)."""
+    from cubli_mj import regions
+    from cubli_mj.robots.pendulum6dof.robot import ROBOT
+
+    x_cap = momentum_capacity_limit_deg(params)
+    unit = 1e-3  # deg: small enough for the angles to be linear in X
+    q1 = ROBOT.initial_state(params, unit, None)[0][:4]
+    up = np.array([1.0, 0.0, 0.0, 0.0])
+    out = {}
+    for d in directions_deg:
+        phi, theta, _ = np.degrees(conventions.euler_from_quaternion(regions.turned_attitude(q1, up, math.radians(d))))
+        out[float(d)] = x_cap * unit / max(abs(phi), abs(theta))
+    return out
+
+
+def region_of_attraction() -> ex.Outcome:
+    """Every controller's region of attraction from rest behind the assumed motors."""
+    from cubli_mj import regions
+
+    motors = ex.base_params(ROBOT_NAME)
+    found = {c: regions.pivot_region(ROBOT_NAME, c, ROA_TILTS_DEG, ROA_DIRECTIONS_DEG, duration=ROA_DURATION_S,
+                                     params=motors) for c in ROA_CONTROLLERS}
+    predicted = capacity_limits_by_direction(motors, ROA_DIRECTIONS_DEG)
+    step = float(ROA_TILTS_DEG[-1] - ROA_TILTS_DEG[-2])
+
+    def off(c):
+        per = found[c].largest_by_direction()
+        return max(abs((per[d] or 0.0) - predicted[d]) for d in predicted)
+
+    def numbers(region):
+        s = region.summary()
+        per = [v for v in s["largest_tilt_by_direction_deg"].values() if v is not None]
+        return (f"{s['recovered']} of {s['runs']} starts ({100 * s['fraction_recovered']:.1f} %), largest X recovered "
+                f"in every direction {s['largest_tilt_recovered_in_every_direction_deg']} deg "
+                f"({min(per, default=0):g}-{max(per, default=0):g} by direction), {s['fell']} fell")
+
+    laws = ROA_CONTROLLERS[:3]
+    claims = [
+        ex.not_comparable("abstract: 'asymptotic stabilization of the system in a large domain', behind motors, in "
+                          "every direction", "largest X recovered in every direction behind the assumed motors, "
+                          + ", ".join(laws) + " [deg]", None, [found[c].largest_in_every_direction() for c in laws],
+                          "the paper has no motors; behind the ASSUMED ones (2 N m, 2000 rad/s): "
+                          + "; ".join(f"{c}: {numbers(found[c])}" for c in laws)
+                          + f". The wheels' momentum capacity, each tilt channel spending its own, predicts the "
+                            f"linear loop's limit as {min(predicted.values()):.2f}-{max(predicted.values()):.2f} deg "
+                            f"by direction ({predicted[0.0]:.2f} along Fig. 7's diagonal): lqr's grid limits lie "
+                            f"within {off('lqr'):.2f} deg of it, lqr-exact's within {off('lqr-exact'):.2f} (grid step "
+                            f"{step:g} deg); the wheel-speed feedback (lqr-exact-wheels) reaches further, as it "
+                            "spends less of the wheels' speed; grid X = 0-3 deg in 1 deg steps, then to "
+                            f"{ROA_TILTS_DEG[-1]:g} deg in {step:g} deg steps x {len(ROA_DIRECTIONS_DEG)} directions, "
+                            f"{ROA_DURATION_S:g} s, recovered = back within max(2 % of the tilt, 0.1 deg) of upright"),
+        ex.not_comparable("(no seed claim) the uncontrolled pendulum ('none')", "starts recovered behind the "
+                          "assumed motors [fraction]", None, found["none"].fraction,
+                          f"a baseline: {numbers(found['none'])} (only the upright itself)"),
+    ]
+    fig = regions.region_figure("6-DOF pendulum, assumed motors: regions of attraction from phi = theta = psi = X\n"
+                                "at rest (X [deg] outwards, the direction it is turned to around)", found,
+                                columns=2, tilt_max=ROA_TILTS_DEG[-1])
+    worst = found["lqr"]
+    logged = []
+    for row, kind in zip(worst.boundary(worst.worst_direction()), ("last recovered", "first failed")):
+        if row is not None:
+            logged.append(ex.logged_run(ROBOT_NAME, f"lqr, assumed motors: {kind}, X = {worst.tilt_deg[row]:g} deg "
+                                        f"turned {worst.direction_deg[row]:g} deg", ROA_DURATION_S, controller="lqr",
+                                        state=(worst.start[0][row], worst.start[1][row]), params=motors).logged)
+    return ex.Outcome(claims, {"region-of-attraction": fig}, logged,
+                      {"controllers": {c: r.summary() for c, r in found.items()},
+                       "capacity_limit_by_direction_deg": {f"{d:g}": v for d, v in predicted.items()},
+                       "grid": {"tilts_deg": ROA_TILTS_DEG.tolist(), "directions_deg": ROA_DIRECTIONS_DEG.tolist(),
+                                "duration_s": ROA_DURATION_S}})
 
 
 EXPERIMENTS = [
@@ -551,5 +715,7 @@ EXPERIMENTS = [
     ex.Experiment("pendulum-fig11", ROBOT_NAME, f"{SOURCE} Fig. 11, (24)", "wheel-speed feedback against the "
                   "phi measurement error", fig11),
     ex.Experiment("pendulum-recovery-limit", ROBOT_NAME, f"{SOURCE} abstract, sections 1 and 5",
-                  "the largest start lqr and lqr-exact recover from", recovery_limit, slow=True),
+                  "the largest start lqr and lqr-exact recover from", recovery_limit),
+    ex.Experiment("pendulum-region-of-attraction", ROBOT_NAME, f"{SOURCE} abstract",
+                  "every controller's region of attraction from rest", region_of_attraction),
 ]
