@@ -14,7 +14,8 @@ A sweep file (TOML; examples in ``models/sweeps/``)::
     [axes]                        # each axis: values = [...], or from/to/steps (a grid), or a random draw:
                                   # uniform = [lo, hi] or normal = [mean, std]
     tilt_deg = {from = 0.0, to = 40.0, steps = 21}      # the robot's tilt (its tilt_meaning), at rest
-    direction_deg = {from = 0.0, to = 330.0, steps = 12}  # the tilt turned about the vertical [deg]
+    direction_deg = {from = 0.0, to = 330.0, steps = 12}  # which way the tilt points [deg] (ball-joint robots)
+    heading_deg = {values = [0.0, 90.0]}                # the whole start turned about the vertical [deg]
     wheel_speed_rad_s = {values = [0.0, 200.0]}         # every wheel's initial rate (robots with wheel states)
     push_Nm = {values = [0.1, 0.3]}                     # a torque push (timing and axis: [sweep] push)
     motor_offset_Nm = {values = [0.2, 0.4]}             # a motor-torque offset ([sweep] motor_offset)
@@ -77,7 +78,9 @@ DISTURBANCE_DEFAULTS = {"push": {"t_start_s": 1.0, "duration_s": 0.1, "axis": [1
 #: the axes a sweep may vary: unit and meaning
 AXES = {
     "tilt_deg": "the initial tilt [deg] (the robot's tilt_meaning), at rest",
-    "direction_deg": "the initial tilt turned about the vertical [deg]",
+    "direction_deg": "which way the initial tilt points, turned about the vertical from the robot's own [deg] "
+                     "(robots on a ball joint)",
+    "heading_deg": "the whole start (tilt and heading) turned about the vertical: a heading error [deg]",
     "wheel_speed_rad_s": "every wheel's initial rate relative to the body [rad/s]",
     "push_Nm": "the size [N m] of a torque push on the robot's body ([sweep] push: when, how long, about what)",
     "motor_offset_Nm": "the size [N m] of a torque added to the motors' requests ([sweep] motor_offset)",
@@ -422,7 +425,7 @@ class SweepResult:
             ax.grid(alpha=0.3)
         fig.suptitle(f"{self.robot} / {self.controller}: distributions of the metrics over {self.runs} runs")
         figures["metric_distributions"] = fig
-        varied = [axis for axis in self.axes() if axis not in ("tilt_deg", "direction_deg")]
+        varied = [axis for axis in self.axes() if axis not in ("tilt_deg", "direction_deg", "heading_deg")]
         if varied:
             fig = Figure(figsize=(7.0, 2.6 * len(varied)), layout="constrained")
             for k, (axis, rows) in enumerate((a, self.robustness()[a]) for a in varied):
@@ -460,15 +463,26 @@ def _git_revision() -> str:
 
 def starts(fleet, spec: SweepSpec, inputs: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """The initial (qpos, qvel) of the runs whose axis values are ``inputs`` (``{axis: (k,)}``): at rest tilted
-    by ``tilt_deg`` (default the controller's start), turned about the vertical by ``direction_deg``, every
-    wheel at ``wheel_speed_rad_s``."""
+    by ``tilt_deg`` (default the controller's start), the tilt pointed ``direction_deg`` further round about the
+    vertical (the attitude's rotation from upright turned, :func:`cubli_mj.regions.turned_attitude`: the same
+    tilt relative to the world, another side of the body down), the whole start turned about the vertical by
+    ``heading_deg`` (the tilt keeps its side of the body, the heading changes), every wheel at
+    ``wheel_speed_rad_s``."""
     from cubli_mj import quaternion as quat
+    from cubli_mj.regions import turned_attitude
 
     count = len(next(iter(inputs.values())))
     qpos, qvel = fleet.initial_states(inputs.get("tilt_deg", np.full(count, fleet.robot.start_tilt_deg(
         fleet.sim.controller_name))))
     if "direction_deg" in inputs:
+        if not fleet.robot.attitude_is_pivot_ball:
+            raise ParamError(f"{spec.source}: axis direction_deg: the {fleet.robot.name}'s attitude is not a ball "
+                             "joint's; turn its start with heading_deg")
+        q_up = fleet.initial_states(np.zeros(1))[0][0, :4]
         for k, angle in enumerate(np.radians(inputs["direction_deg"])):
+            qpos[k, :4] = turned_attitude(qpos[k, :4], q_up, float(angle))
+    if "heading_deg" in inputs:
+        for k, angle in enumerate(np.radians(inputs["heading_deg"])):
             qpos[k] = fleet.robot.turn_about_vertical(qpos[k], quat.from_axis_angle((0.0, 0.0, 1.0), float(angle)))
     if "wheel_speed_rad_s" in inputs:
         rates = fleet.robot.wheel_rates(fleet.params)

@@ -112,3 +112,28 @@ def test_a_bad_parameter_axis_at_the_cli_is_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "bad.toml" in err and "structure.weight" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "out").exists()
+
+
+def test_direction_points_the_tilt_and_heading_turns_the_start():
+    """direction_deg points the tilt another way relative to the body (another side down); heading_deg turns the
+    whole start about the vertical (the same side down, a heading error): each row is its single run, and the
+    two differ; the Kugle, whose attitude is not a ball joint's, takes heading only."""
+    from cubli_mj import quaternion as quat
+    from cubli_mj.regions import turned_attitude
+
+    result = cubli_mj.sweep("cubli", {"sweep": {"controller": "nonlinear", "duration_s": 1.0},
+                                      "axes": {"tilt_deg": {"values": [10.0]}, "direction_deg": {"values": [0.0, 90.0]},
+                                               "heading_deg": {"values": [0.0, 90.0]}}})
+    sim = cubli_mj.make("cubli", controller="nonlinear")
+    up = sim.initial_state(0.0)[0][:4]
+    finals = []
+    for row, (direction, heading) in enumerate(zip(result.columns["direction_deg"], result.columns["heading_deg"])):
+        qpos, qvel = sim.initial_state(10.0)
+        qpos[:4] = turned_attitude(qpos[:4], up, np.radians(direction))
+        qpos = sim.robot.turn_about_vertical(qpos, quat.from_axis_angle((0.0, 0.0, 1.0), np.radians(heading)))
+        single = sim.run(1.0, state=(qpos, qvel)).summary
+        assert np.allclose(final_wheels(result, row), single["final_wheel_speed_rad_s"], atol=1e-6), row
+        finals.append(final_wheels(result, row))
+    assert np.abs(finals[1] - finals[2]).max() > 1.0  # 90 deg of direction is not 90 deg of heading
+    with pytest.raises(ParamError, match="heading_deg"):
+        cubli_mj.sweep("kugle", {"sweep": {"duration_s": 0.1}, "axes": {"direction_deg": {"values": [0.0, 90.0]}}})

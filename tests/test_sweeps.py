@@ -14,6 +14,7 @@ import pytest
 import cubli_mj
 from cubli_mj.cli import main
 from cubli_mj.params import ParamError
+from cubli_mj.regions import turned_attitude
 from cubli_mj.resources import model_file
 from cubli_mj.sweeps import load_spec, run_inputs
 
@@ -56,11 +57,9 @@ def test_a_sweep_is_the_fleet_and_the_single_runs(tmp_path):
         assert np.array_equal(column, other.columns[name], equal_nan=True), name
     c = result.columns
     assert result.runs == 6 and c["recovered"].tolist() == [True] * 3 + [False] * 3  # 35 deg is beyond the motors
-    from cubli_mj import quaternion as quat
-
     sim = cubli_mj.make("cubli", controller="nonlinear")
     qpos, qvel = sim.initial_state(5.0)
-    qpos = sim.robot.turn_about_vertical(qpos, quat.from_axis_angle((0.0, 0.0, 1.0), np.pi / 2))
+    qpos[:4] = turned_attitude(qpos[:4], sim.initial_state(0.0)[0][:4], np.pi / 2)  # the tilt pointed 90 deg round
     single = sim.run(3.0, state=(qpos, qvel)).summary
     assert c["final_tilt_deg"][1] == pytest.approx(single["final_tilt_deg"], abs=1e-9)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["metric_distributions.png", "region_of_attraction.png",

@@ -6,7 +6,8 @@
 * :mod:`.ch9_disturbances`: Bobrow §9.1 and §9.4, disturbance rejection and linear against nonlinear;
 * :mod:`.estimation`: Bobrow §9.1 with the estimators in the loop and a misaligned IMU;
 * :mod:`.mirante`: Mirante et al. §4.5, the backstepping controller's three scenarios;
-* :mod:`.attraction`: every controller's region of attraction (Bobrow Ch. 10, Mirante et al. §2-3), on fleets.
+* :mod:`.attraction`: every controller's region of attraction (Bobrow Ch. 10, Mirante et al. §2-3), on fleets;
+* :mod:`.robustness`: a Monte Carlo study of every controller on perturbed plants through the estimators.
 """
 
 from cubli_mj.robots.cubli.experiments import (
@@ -16,8 +17,10 @@ from cubli_mj.robots.cubli.experiments import (
     ch9_feedback,
     estimation,
     mirante,
+    robustness,
     validation,
 )
 
 EXPERIMENTS = [*validation.EXPERIMENTS, *ch8.EXPERIMENTS, *ch9_feedback.EXPERIMENTS, *ch9_disturbances.EXPERIMENTS,
-               *estimation.EXPERIMENTS, *mirante.EXPERIMENTS, *attraction.EXPERIMENTS]
+               *estimation.EXPERIMENTS, *mirante.EXPERIMENTS, *attraction.EXPERIMENTS,
+               *robustness.EXPERIMENTS]
