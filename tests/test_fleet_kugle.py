@@ -66,24 +66,25 @@ def test_each_law_on_arrays_equals_it_on_floats(name, params, analytic):
 
 @pytest.mark.parametrize("name", CONTROLLERS)
 def test_a_kugle_fleet_equals_the_same_runs_one_by_one(name, analytic):
-    """K = 4 runs over the robot's 5 s: the controller's start, half of it, the start turned 90 deg about the
-    vertical, and a start rolling at 0.3 m/s with the body turning; the fleet's qpos at every control tick equals
-    Sim.run's to 1e-9."""
-    fleet = Fleet("kugle", 4, controller=name, nthread=2)
+    """K = 5 runs over the robot's 5 s: the controller's start, half of it, the start turned 90 deg about the
+    vertical, a start rolling at 0.3 m/s with the body turning, and a start at (16, -16, 16) deg that falls (the
+    fleet keeps evaluating the law on its frozen state); the fleet's qpos at every control tick equals Sim.run's
+    to 1e-9, and the same run diverges."""
+    fleet = Fleet("kugle", 5, controller=name, nthread=2)
     assert isinstance(fleet.law, Elementwise)
     start = fleet.robot.start_tilt_deg(name)
-    qpos, qvel = fleet.initial_states([start, 0.5 * start, start, 0.0])
+    qpos, qvel = fleet.initial_states([start, 0.5 * start, start, 0.0, 16.0])
     qpos[2] = fleet.robot.turn_about_vertical(qpos[2], np.array([np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4)]))
     a = np.radians(0.5 * start)
     moving = analytic.state((0.2, -0.1), quaternion_from_euler(a, 0.0, 0.3), (0.3, 0.1), (0.0, 0.2, 0.5))
     qpos[3], qvel[3] = builder.mujoco_state(analytic.plant, moving)
     result = fleet.run(5.0, states=(qpos, qvel), record=True)
-    for k in range(4):
+    assert result.diverged.tolist() == [False, False, False, False, True]
+    for k in range(5):
         single = cubli_mj.make("kugle", controller=name).run(5.0, state=(qpos[k], qvel[k]))
-        assert not single.summary["diverged"] and not result.diverged[k]
+        assert single.summary["diverged"] == result.diverged[k]
         at_ticks = single["qpos"][::fleet.steps_per_tick]
-        assert len(at_ticks) == result.trajectory_qpos.shape[1]
-        assert np.abs(result.trajectory_qpos[k] - at_ticks).max() < 1e-9
+        assert np.abs(result.trajectory_qpos[k, :len(at_ticks)] - at_ticks).max() < 1e-9
 
 
 def other_configurations(plant):
