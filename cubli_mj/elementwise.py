@@ -33,8 +33,12 @@ def sqrt(x):
 
 
 def _each(f, x):
-    """``f`` of every entry of the array ``x`` (numpy's own arcsin, arccos differ from libm's in the last bit)."""
-    return np.fromiter(map(f, np.ravel(x).tolist()), float, np.size(x)).reshape(np.shape(x))
+    """``f`` of every entry of the array ``x`` (numpy's own arcsin, arccos differ from libm's in the last bit); an
+    infinite entry gives NaN, as in numpy (libm's Python wrappers raise), so the frozen rows of a fleet's runs that
+    blew up cannot stop the others."""
+    def finite_f(v):
+        return f(v) if math.isfinite(v) else math.nan
+    return np.fromiter(map(finite_f, np.ravel(x).tolist()), float, np.size(x)).reshape(np.shape(x))
 
 
 def asin(x):

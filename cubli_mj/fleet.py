@@ -80,11 +80,17 @@ class OnePerRun:
                         dtype=float).reshape(len(runs), -1)
 
 
+def _is_cached_property(cls, name: str) -> bool:
+    import functools
+
+    return isinstance(getattr(cls, name, None), functools.cached_property)
+
+
 def stack(values: Sequence, where: str = "controller"):
     """One object standing for ``values``, one object per run, all of one kind: the parts equal in every run are
     kept as they are, numbers that differ become (n,) arrays (so an elementwise law built n times with different
     gains or nominal models runs as one law over the fleet's runs, in run order), and anything else that differs
-    is refused with a ParamError naming it."""
+    (a gain matrix too) is refused with a ParamError naming it."""
     first = values[0]
     if all(v is first for v in values):
         return first
@@ -94,7 +100,7 @@ def stack(values: Sequence, where: str = "controller"):
     elif isinstance(first, (int, float)) and all(isinstance(v, (int, float)) for v in values):
         numbers = np.array(values, float)
         return first if (numbers == numbers[0]).all() else numbers
-    elif isinstance(first, np.ndarray):
+    elif isinstance(first, np.ndarray):  # (a law may use it as a matrix: no run axis can be added safely)
         if all(np.array_equal(v, first) for v in values):
             return first
     elif isinstance(first, (tuple, list)) and len({len(v) for v in values}) == 1:
@@ -105,6 +111,8 @@ def stack(values: Sequence, where: str = "controller"):
     elif hasattr(first, "__dict__") and all(type(v) is type(first) for v in values):
         stacked = object.__new__(type(first))
         for key, value in vars(first).items():
+            if not all(key in vars(v) for v in values) and _is_cached_property(type(first), key):
+                continue  # computed on some runs' objects only: the stacked one computes its own when asked
             object.__setattr__(stacked, key, stack([vars(v)[key] for v in values], f"{where}.{key}"))
         return stacked
     elif callable(first) and all(v == first for v in values):

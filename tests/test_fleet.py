@@ -244,3 +244,30 @@ def test_a_fleet_on_the_estimators_equals_the_single_runs():
     assert not np.array_equal(result.qpos[0], result.qpos[1])  # the same start, other noise
     with pytest.raises(ParamError, match="no form for a fleet"):
         Fleet("kugle", 2, estimator="qekf")
+
+
+def test_per_run_nominal_models_of_the_kugles_laws():
+    """The Kugle's SMC built from three body masses runs as one law (plant constants cached on some runs' plants
+    only are left for the stacked one to compute), each run equal to its single run; the LQR's gain matrices
+    differ with the mass, which a run axis cannot be added to safely, so that is refused by name."""
+    base = cubli_mj.load_params("kugle")
+    own = [base.with_overrides({"body.mass": base.body.mass * s}) for s in (0.9, 1.0, 1.15)]
+    fleet = Fleet("kugle", 3, controller="smc", controller_params=own, nthread=2)
+    result = fleet.run(1.0, tilt_deg=4.0, record=True)
+    for k in range(3):
+        law = fleet.robot.make_controller("smc", own[k])
+        single = cubli_mj.make("kugle", controller=law, params=base).run(1.0, tilt_deg=4.0)
+        assert np.array_equal(result.trajectory_qpos[k], single["qpos"][::fleet.steps_per_tick])
+    with pytest.raises(ParamError, match="only numbers may vary"):
+        Fleet("kugle", 3, controller="lqr", controller_params=own)
+
+
+def test_the_elementwise_functions_give_nan_for_infinities():
+    import math
+
+    from cubli_mj import elementwise
+
+    x = np.array([0.5, np.inf, -np.inf, np.nan])
+    for f in (elementwise.sin, elementwise.cos):
+        out = f(x)
+        assert out[0] == getattr(math, f.__name__)(0.5) and np.isnan(out[1:]).all()
