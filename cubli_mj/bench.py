@@ -113,6 +113,16 @@ def fleet_run(robot: str, params, controller_name: str, n: int, duration: float,
         return time.perf_counter() - t0
 
     bare = bare_run(applied)
+    # the same torques written tick by tick, one Batch.step per tick with nothing in between: what the fleet's
+    # ticks cost MuJoCo without the Python between them
+    bare_batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+    bare_batch.bind("qpos")[:], bare_batch.bind("qvel")[:] = states
+    ctrl = bare_batch.bind("ctrl")
+    t0 = time.perf_counter()
+    for k in range(0, steps, fleet.steps_per_tick):
+        ctrl[:] = applied[:, k]
+        bare_batch.step(nstep=fleet.steps_per_tick)
+    bare_ticked = time.perf_counter() - t0
     del applied
     bare_zero = bare_run(None)
     one_thread = Fleet(robot, n, controller=controller_name, params=params, nthread=1).run(
@@ -123,6 +133,7 @@ def fleet_run(robot: str, params, controller_name: str, n: int, duration: float,
         "duration_s": duration, "threads": threads, "timestep_s": fleet.model.opt.timestep,
         "control_rate_hz": params.controller.rate_hz,
         "controlled_s": controlled, "bare_batch_s": bare, "bare_zero_torque_s": bare_zero,
+        "bare_tick_by_tick_s": bare_ticked, "law_and_bookkeeping_s": result.wall_time_s - result.stepping_time_s,
         "one_thread_s": one_thread,
         "us_per_run_step": {"controlled": controlled / run_steps * 1e6, "bare": bare / run_steps * 1e6},
         "overhead_ratio": controlled / bare, "thread_speedup": one_thread / controlled,
@@ -141,6 +152,9 @@ def format_fleet_report(r: dict) -> str:
         f"{r['recovered']} of {r['runs']} recovered)",
         f"  bare batched mj_step      {r['bare_batch_s']:.2f} s  ({u['bare']:.2f} us per run-step; the same torques "
         f"replayed; with zero torque {r['bare_zero_torque_s']:.2f} s)",
+        f"  the same, tick by tick    {r['bare_tick_by_tick_s']:.2f} s  (one Batch.step per tick, nothing between)",
+        f"  the fleet's Python        {r['law_and_bookkeeping_s']:.2f} s  (law, limits, metrics between the steps; "
+        f"the rest of the overhead is MuJoCo's step resuming after them)",
         f"  overhead ratio            {r['overhead_ratio']:.3f}x  (target <= {TARGET_FLEET_OVERHEAD})",
         f"  on one thread             {r['one_thread_s']:.2f} s  ({r['thread_speedup']:.2f}x speed-up with "
         f"{r['threads']} threads)",

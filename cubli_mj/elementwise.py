@@ -38,7 +38,8 @@ def _each(f, x):
     blew up cannot stop the others."""
     def finite_f(v):
         return f(v) if math.isfinite(v) else math.nan
-    return np.fromiter(map(finite_f, np.ravel(x).tolist()), float, np.size(x)).reshape(np.shape(x))
+    each = f if np.isfinite(x).all() else finite_f
+    return np.fromiter(map(each, np.ravel(x).tolist()), float, np.size(x)).reshape(np.shape(x))
 
 
 def asin(x):

@@ -213,7 +213,8 @@ class FleetResult:
     says); tilts [deg], applied torques [N m], wheel speeds [rad/s]; ``qpos``/``qvel`` the final states (of a
     diverged run: where it stopped). With ``record`` (True, or some of "qpos", "qvel", "ctrl", "tilt"),
     ``trajectory_qpos`` (N, ticks + 1, nq), ``trajectory_qvel``, ``trajectory_ctrl`` (N, ticks, nu: the torques
-    applied over each tick; zero after a run stopped) and ``trajectory_tilt_deg`` (N, ticks + 1).
+    applied over each tick; zero after a run stopped) and ``trajectory_tilt_deg`` (N, ticks + 1). ``wall_time_s``
+    is the run's, ``stepping_time_s`` the part of it inside MuJoCo's ``Batch.step`` calls.
     """
 
     t_end: float
@@ -231,6 +232,7 @@ class FleetResult:
     qpos: np.ndarray
     qvel: np.ndarray
     wall_time_s: float
+    stepping_time_s: float = math.nan
     trajectory_qpos: np.ndarray | None = None
     trajectory_qvel: np.ndarray | None = None
     trajectory_ctrl: np.ndarray | None = None
@@ -446,7 +448,7 @@ class Fleet:
         traj_u = np.zeros((n, ticks, m.nu)) if "ctrl" in kept else None
         traj_tilt = np.empty((n, ticks + 1)) if "tilt" in kept else None
         active = everyone = np.arange(n)
-        wall0 = time.perf_counter()
+        wall0, stepping = time.perf_counter(), 0.0
         with np.errstate(invalid="ignore", over="ignore"):  # the frozen rows of runs that blew up
             for k in range(ticks + 1):
                 rows = slice(None) if len(active) == n else active  # a view, not a copy, while all run
@@ -510,6 +512,7 @@ class Fleet:
                     self.passive(q.T, v.T, f.T)
                     qfrc[rows] = f
                 ids = None if len(active) == n else active
+                stepping_from = time.perf_counter()
                 if xfrc is None or (per_tick > 1 and not shocks.push_edge_within(t, t + period)):
                     if xfrc is not None:
                         shocks.apply_pushes(clock, xfrc)
@@ -518,6 +521,7 @@ class Fleet:
                     for _ in range(per_tick):
                         shocks.apply_pushes(clock, xfrc)
                         b.step(ids, nstep=1, stage=stage)
+                stepping += time.perf_counter() - stepping_from
                 max_speed[rows] = np.maximum(max_speed[rows], np.abs(speed_of(rows, qvel[rows])).max(axis=1))
         wall = time.perf_counter() - wall0
         self._warned(diverged, reason)
@@ -528,7 +532,7 @@ class Fleet:
             settling_band_deg=band, settling_time_s=settle, diverged=diverged, divergence_time_s=t_div,
             divergence_reason=reason, max_abs_torque_Nm=max_tau, max_abs_wheel_speed_rad_s=max_speed,
             final_wheel_speed_rad_s=np.array(speed_of(everyone, qvel)), qpos=qpos.copy(), qvel=qvel.copy(),
-            wall_time_s=wall, trajectory_qpos=traj_q, trajectory_qvel=traj_v, trajectory_ctrl=traj_u,
+            wall_time_s=wall, stepping_time_s=stepping, trajectory_qpos=traj_q, trajectory_qvel=traj_v, trajectory_ctrl=traj_u,
             trajectory_tilt_deg=traj_tilt)
 
     def _warned(self, diverged: np.ndarray, reason: np.ndarray) -> None:
