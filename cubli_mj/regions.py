@@ -271,6 +271,14 @@ class Region:
                 "max_settling_time_s": float(np.nanmax(settled)) if settled.size else None,
                 "fleet_wall_time_s": self.wall_time_s}
 
+    def describe(self, angle: str = "X") -> str:
+        """One line of :meth:`summary` for a claim's evidence; ``angle`` names the start's tilt."""
+        s = self.summary()
+        per = [v for v in s["largest_tilt_by_direction_deg"].values() if v is not None]
+        return (f"{s['recovered']} of {s['runs']} starts ({100 * s['fraction_recovered']:.1f} %), largest {angle} "
+                f"recovered in every direction {s['largest_tilt_recovered_in_every_direction_deg']} deg "
+                f"({min(per, default=0):g}-{max(per, default=0):g} by direction), {s['fell']} fell")
+
 
 def pivot_region(robot: str, controller: str, tilts_deg, directions_deg, *, duration: float,
                  wheel_speed_rad_s: float = 0.0, params=None, label: str | None = None,

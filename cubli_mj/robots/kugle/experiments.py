@@ -1160,13 +1160,6 @@ def region_of_attraction() -> ex.Outcome:
     names = ROBOT.controllers
     found = {c: kugle_region(c) for c in names}
 
-    def numbers(region):
-        s = region.summary()
-        per = [v for v in s["largest_tilt_by_direction_deg"].values() if v is not None]
-        return (f"{s['recovered']} of {s['runs']} starts ({100 * s['fraction_recovered']:.1f} %), largest X recovered "
-                f"in every direction {s['largest_tilt_recovered_in_every_direction_deg']} deg "
-                f"({min(per, default=0):g}-{max(per, default=0):g} by direction), {s['fell']} fell")
-
     grid_text = (f"(X, -X, X) {ROA_TILTS_DEG[0]:g}-{ROA_TILTS_DEG[-1]:g} deg in {ROA_TILTS_DEG[1]:g} deg steps x "
                  f"{len(ROA_DIRECTIONS_DEG)} directions, zero reference, {ROA_DURATION_S:g} s")
     claims = [
@@ -1175,12 +1168,12 @@ def region_of_attraction() -> ex.Outcome:
                           "perform just as well or even better' than the SMC", "largest X recovered in every "
                           "direction, SMC / LQR [deg]", None,
                           [found["smc"].largest_in_every_direction(), found["lqr"].largest_in_every_direction()],
-                          f"the thesis gives the envelope no number; SMC: {numbers(found['smc'])}; LQR: "
-                          f"{numbers(found['lqr'])}; {grid_text}"),
+                          f"the thesis gives the envelope no number; SMC: {found['smc'].describe()}; LQR: "
+                          f"{found['lqr'].describe()}; {grid_text}"),
         *[ex.not_comparable(f"(no seed number) the region of attraction of '{c}'", "starts recovered [fraction], "
                             "the largest X recovered in every direction [deg]", None,
                             [found[c].fraction, found[c].largest_in_every_direction()],
-                            f"{numbers(found[c])}; {grid_text}") for c in names],
+                            f"{found[c].describe()}; {grid_text}") for c in names],
     ]
     fig = regions.region_figure("Kugle: regions of attraction from (X, -X, X) at rest\n(X [deg] outwards, the "
                                 "direction it is turned to around)", found, columns=2, tilt_max=ROA_TILTS_DEG[-1])

@@ -666,20 +666,13 @@ def region_of_attraction() -> ex.Outcome:
         per = found[c].largest_by_direction()
         return max(abs((per[d] or 0.0) - predicted[d]) for d in predicted)
 
-    def numbers(region):
-        s = region.summary()
-        per = [v for v in s["largest_tilt_by_direction_deg"].values() if v is not None]
-        return (f"{s['recovered']} of {s['runs']} starts ({100 * s['fraction_recovered']:.1f} %), largest X recovered "
-                f"in every direction {s['largest_tilt_recovered_in_every_direction_deg']} deg "
-                f"({min(per, default=0):g}-{max(per, default=0):g} by direction), {s['fell']} fell")
-
     laws = ROA_CONTROLLERS[:3]
     claims = [
         ex.not_comparable("abstract: 'asymptotic stabilization of the system in a large domain', behind motors, in "
                           "every direction", "largest X recovered in every direction behind the assumed motors, "
                           + ", ".join(laws) + " [deg]", None, [found[c].largest_in_every_direction() for c in laws],
                           "the paper has no motors; behind the ASSUMED ones (2 N m, 2000 rad/s): "
-                          + "; ".join(f"{c}: {numbers(found[c])}" for c in laws)
+                          + "; ".join(f"{c}: {found[c].describe()}" for c in laws)
                           + f". The wheels' momentum capacity, each tilt channel spending its own, predicts the "
                             f"linear loop's limit as {min(predicted.values()):.2f}-{max(predicted.values()):.2f} deg "
                             f"by direction ({predicted[0.0]:.2f} along Fig. 7's diagonal): lqr's grid limits lie "
@@ -690,7 +683,7 @@ def region_of_attraction() -> ex.Outcome:
                             f"{ROA_DURATION_S:g} s, recovered = back within max(2 % of the tilt, 0.1 deg) of upright"),
         ex.not_comparable("(no seed claim) the uncontrolled pendulum ('none')", "starts recovered behind the "
                           "assumed motors [fraction]", None, found["none"].fraction,
-                          f"a baseline: {numbers(found['none'])} (only the upright itself)"),
+                          f"a baseline: {found['none'].describe()} (only the upright itself)"),
     ]
     fig = regions.region_figure("6-DOF pendulum, assumed motors: regions of attraction from phi = theta = psi = X\n"
                                 "at rest (X [deg] outwards, the direction it is turned to around)", found,
