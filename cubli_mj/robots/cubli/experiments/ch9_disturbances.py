@@ -501,7 +501,7 @@ def fleet_recoveries(controller, runs: list) -> list[dict]:
 
     d = MOTOR_DISTURBANCE
     fleet = Fleet("cubli", len(runs), controller=controller, params=_params(runs[0][0]),
-                  controller_params=[_params(gains) for gains, _ in runs])
+                  controller_params=[_params(gains) for gains, _ in runs], nthread=1)
     shocks = [Disturbances(motor_offsets=(MotorOffset((T, T, 0.0), d["t_start_s"], d["duration_s"]),))
               for _, T in runs]
     result = fleet.run(d["t_start_s"] + RECOVERY_TIME_S, tilt_deg=0.0, disturbances=shocks,
