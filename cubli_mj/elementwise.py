@@ -35,11 +35,13 @@ def sqrt(x):
 def _each(f, x):
     """``f`` of every entry of the array ``x`` (numpy's own arcsin, arccos differ from libm's in the last bit); an
     infinite entry gives NaN, as in numpy (libm's Python wrappers raise), so the frozen rows of a fleet's runs that
-    blew up cannot stop the others."""
-    def finite_f(v):
-        return f(v) if math.isfinite(v) else math.nan
-    each = f if np.isfinite(x).all() else finite_f
-    return np.fromiter(map(each, np.ravel(x).tolist()), float, np.size(x)).reshape(np.shape(x))
+    blew up cannot stop the others; a finite entry outside f's domain still raises."""
+    values = np.ravel(x).tolist()
+    try:
+        out = list(map(f, values))
+    except ValueError:
+        out = [f(v) if math.isfinite(v) else math.nan for v in values]
+    return np.array(out, float).reshape(np.shape(x))
 
 
 def asin(x):
