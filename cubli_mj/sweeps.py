@@ -16,6 +16,7 @@ A sweep file (TOML; examples in ``models/sweeps/``)::
     tilt_deg = {from = 0.0, to = 40.0, steps = 21}      # the robot's tilt (its tilt_meaning), at rest
     direction_deg = {from = 0.0, to = 330.0, steps = 12}  # which way the tilt points [deg] (ball-joint robots)
     heading_deg = {values = [0.0, 90.0]}                # the whole start turned about the vertical [deg]
+    tilt_rate_deg_s = {values = [0.0, 20.0]}            # the tilt's initial rate [deg/s] (> 0: away from upright)
     wheel_speed_rad_s = {values = [0.0, 200.0]}         # every wheel's initial rate (robots with wheel states)
     push_Nm = {values = [0.1, 0.3]}                     # a torque push (timing and axis: [sweep] push)
     motor_offset_Nm = {values = [0.2, 0.4]}             # a motor-torque offset ([sweep] motor_offset)
@@ -82,6 +83,7 @@ AXES = {
                      "(robots on a ball joint)",
     "heading_deg": "the whole start (tilt and heading) turned about the vertical: a heading error [deg]",
     "wheel_speed_rad_s": "every wheel's initial rate relative to the body [rad/s]",
+    "tilt_rate_deg_s": "the initial rate of the tilt [deg/s] (> 0: falling further; robots on a ball joint)",
     "push_Nm": "the size [N m] of a torque push on the robot's body ([sweep] push: when, how long, about what)",
     "motor_offset_Nm": "the size [N m] of a torque added to the motors' requests ([sweep] motor_offset)",
     "plant.SECTION.KEY": "a parameter of the plant the run steps (the controller keeps the nominal one)",
@@ -425,7 +427,8 @@ class SweepResult:
             ax.grid(alpha=0.3)
         fig.suptitle(f"{self.robot} / {self.controller}: distributions of the metrics over {self.runs} runs")
         figures["metric_distributions"] = fig
-        varied = [axis for axis in self.axes() if axis not in ("tilt_deg", "direction_deg", "heading_deg")]
+        varied = [axis for axis in self.axes() if axis not in ("tilt_deg", "direction_deg", "heading_deg",
+                                                               "tilt_rate_deg_s")]
         if varied:
             fig = Figure(figsize=(7.0, 2.6 * len(varied)), layout="constrained")
             for k, (axis, rows) in enumerate((a, self.robustness()[a]) for a in varied):
@@ -461,13 +464,25 @@ def _git_revision() -> str:
         return "unknown (not a git checkout)"
 
 
+def tilt_axis_in_body(q, q_up, spec: SweepSpec) -> np.ndarray:
+    """The unit axis, in the body frame (a ball joint's qvel), of the rotation that takes the upright attitude
+    ``q_up`` to ``q`` (world frame): turning about it increases the tilt."""
+    from cubli_mj import quaternion as quat
+
+    rotation = quat.multiply(q, quat.conjugate(q_up))
+    axis = np.asarray(rotation[1:]) * np.sign(rotation[0] or 1.0)
+    if np.linalg.norm(axis) < 1e-12:
+        raise ParamError(f"{spec.source}: axis tilt_rate_deg_s: a start at zero tilt has no direction to fall in")
+    return quat.to_matrix(q).T @ (axis / np.linalg.norm(axis))
+
+
 def starts(fleet, spec: SweepSpec, inputs: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """The initial (qpos, qvel) of the runs whose axis values are ``inputs`` (``{axis: (k,)}``): at rest tilted
     by ``tilt_deg`` (default the controller's start), the tilt pointed ``direction_deg`` further round about the
     vertical (the attitude's rotation from upright turned, :func:`cubli_mj.regions.turned_attitude`: the same
     tilt relative to the world, another side of the body down), the whole start turned about the vertical by
-    ``heading_deg`` (the tilt keeps its side of the body, the heading changes), every wheel at
-    ``wheel_speed_rad_s``."""
+    ``heading_deg`` (the tilt keeps its side of the body, the heading changes), the tilt changing at
+    ``tilt_rate_deg_s`` (about :func:`tilt_axis_in_body`), every wheel at ``wheel_speed_rad_s``."""
     from cubli_mj import quaternion as quat
     from cubli_mj.regions import turned_attitude
 
@@ -484,6 +499,13 @@ def starts(fleet, spec: SweepSpec, inputs: Mapping[str, np.ndarray]) -> tuple[np
     if "heading_deg" in inputs:
         for k, angle in enumerate(np.radians(inputs["heading_deg"])):
             qpos[k] = fleet.robot.turn_about_vertical(qpos[k], quat.from_axis_angle((0.0, 0.0, 1.0), float(angle)))
+    if "tilt_rate_deg_s" in inputs:
+        if not fleet.robot.attitude_is_pivot_ball:
+            raise ParamError(f"{spec.source}: axis tilt_rate_deg_s: the {fleet.robot.name}'s attitude is not a ball "
+                             "joint's")
+        q_up = fleet.initial_states(np.zeros(1))[0][0, :4]
+        for k, rate in enumerate(np.radians(inputs["tilt_rate_deg_s"])):
+            qvel[k, :3] = rate * tilt_axis_in_body(qpos[k, :4], q_up, spec)
     if "wheel_speed_rad_s" in inputs:
         rates = fleet.robot.wheel_rates(fleet.params)
         if rates is None:

@@ -137,3 +137,17 @@ def test_direction_points_the_tilt_and_heading_turns_the_start():
     assert np.abs(finals[1] - finals[2]).max() > 1.0  # 90 deg of direction is not 90 deg of heading
     with pytest.raises(ParamError, match="heading_deg"):
         cubli_mj.sweep("kugle", {"sweep": {"duration_s": 0.1}, "axes": {"direction_deg": {"values": [0.0, 90.0]}}})
+
+
+def test_a_tilt_rate_tilts_the_start_at_that_rate():
+    """tilt_rate_deg_s turns the body about its tilt's own axis: open loop, 10 ms later the tilt has moved by the
+    rate x 10 ms (gravity adds the same small amount to both signs), in any direction of the tilt."""
+    result = cubli_mj.sweep("cubli", {"sweep": {"controller": "none", "duration_s": 0.01},
+                                      "axes": {"tilt_deg": {"values": [10.0]},
+                                               "direction_deg": {"values": [0.0, 120.0]},
+                                               "tilt_rate_deg_s": {"values": [-30.0, 30.0]}}})
+    final = result.columns["final_tilt_deg"].reshape(2, 2)  # direction x rate
+    assert np.allclose((final[:, 1] - final[:, 0]) / 2.0, 30.0 * 0.01, atol=2e-3)
+    assert np.allclose(final[0], final[1], atol=1e-9)
+    with pytest.raises(ParamError, match="ball joint"):
+        cubli_mj.sweep("kugle", {"sweep": {"duration_s": 0.1}, "axes": {"tilt_rate_deg_s": {"values": [1.0]}}})
