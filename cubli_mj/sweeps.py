@@ -489,21 +489,22 @@ def starts(fleet, spec: SweepSpec, inputs: Mapping[str, np.ndarray]) -> tuple[np
     count = len(next(iter(inputs.values())))
     qpos, qvel = fleet.initial_states(inputs.get("tilt_deg", np.full(count, fleet.robot.start_tilt_deg(
         fleet.sim.controller_name))))
-    if "direction_deg" in inputs:
+    def upright_attitude(axis: str):
+        """The ball joint's attitude at zero tilt, which the axis ``axis`` turns the starts from."""
         if not fleet.robot.attitude_is_pivot_ball:
-            raise ParamError(f"{spec.source}: axis direction_deg: the {fleet.robot.name}'s attitude is not a ball "
-                             "joint's; turn its start with heading_deg")
-        q_up = fleet.initial_states(np.zeros(1))[0][0, :4]
+            raise ParamError(f"{spec.source}: axis {axis}: the {fleet.robot.name}'s attitude is not a ball joint's"
+                             + ("; turn its start with heading_deg" if axis == "direction_deg" else ""))
+        return fleet.initial_states(np.zeros(1))[0][0, :4]
+
+    if "direction_deg" in inputs:
+        q_up = upright_attitude("direction_deg")
         for k, angle in enumerate(np.radians(inputs["direction_deg"])):
             qpos[k, :4] = turned_attitude(qpos[k, :4], q_up, float(angle))
     if "heading_deg" in inputs:
         for k, angle in enumerate(np.radians(inputs["heading_deg"])):
             qpos[k] = fleet.robot.turn_about_vertical(qpos[k], quat.from_axis_angle((0.0, 0.0, 1.0), float(angle)))
     if "tilt_rate_deg_s" in inputs:
-        if not fleet.robot.attitude_is_pivot_ball:
-            raise ParamError(f"{spec.source}: axis tilt_rate_deg_s: the {fleet.robot.name}'s attitude is not a ball "
-                             "joint's")
-        q_up = fleet.initial_states(np.zeros(1))[0][0, :4]
+        q_up = upright_attitude("tilt_rate_deg_s")
         for k, rate in enumerate(np.radians(inputs["tilt_rate_deg_s"])):
             qvel[k, :3] = rate * tilt_axis_in_body(qpos[k, :4], q_up, spec)
     if "wheel_speed_rad_s" in inputs:
