@@ -74,6 +74,14 @@ def away_from_zero(x, floor: float):
     return np.copysign(np.maximum(np.abs(x), floor), x)
 
 
+def where(condition, a, b):
+    """``a`` where ``condition`` holds, else ``b``: a Python or numpy bool picks one, an array of them picks entry
+    by entry."""
+    if np.ndim(condition) == 0:
+        return a if condition else b
+    return np.where(condition, a, b)
+
+
 def sign(x):
     """-1, 0 or 1 (as a float or an array of them)."""
     if _is_float(x):

@@ -59,7 +59,7 @@ import numpy as np
 
 from cubli_mj.controllers.kugle.smc import ConstantReference, SlidingModeController, shortest_rotation, solve3
 from cubli_mj.controllers.linear_quadratic import lqr_gain
-from cubli_mj.elementwise import atan2, away_from_zero, clip, cos, sin, sqrt
+from cubli_mj.elementwise import atan2, away_from_zero, clip, cos, sin, sqrt, where
 from cubli_mj.robots.kugle.analytic import (
     KugleAnalytic,
     conjugate_product_vector,
@@ -296,14 +296,6 @@ def rotated_by_rate(q, omega, dt: float) -> list:
     return [v / norm for v in r]
 
 
-def _where(condition, a, b):
-    """``a`` where ``condition`` holds, else ``b``, elementwise: a Python or numpy bool picks one, an array of them
-    picks entry by entry."""
-    if np.ndim(condition) == 0:
-        return a if condition else b
-    return np.where(condition, a, b)
-
-
 class VelocityLQR:
     """The velocity LQR of App. Q over a balance controller (default: the non-aggressive SMC), heading
     independent (App. R), on the analytic state (5.97) (module docstring); elementwise as the SMC, with its state
@@ -366,7 +358,7 @@ class VelocityLQR:
             n = sqrt(v1 * v1 + v2 * v2)
             scale = s / clip(n, s, math.inf)  # s / n where n > s (and finite where it is not used)
             limited = _unit_from_vector(v1 * scale, v2 * scale)
-            self.q_tilt_ref = [_where(n > s, a, b) for a, b in zip(limited, self.q_tilt_ref)]
+            self.q_tilt_ref = [where(n > s, a, b) for a, b in zip(limited, self.q_tilt_ref)]
 
         q_t, qd_t, psi = heading_frame_tilt(state[2:6], state[8:12])
         c, s = cos(psi), sin(psi)  # R_HI = [[c, s], [-s, c]]: inertial -> heading
