@@ -156,6 +156,12 @@ class RobotSpec(abc.ABC):
         """Forces MJCF cannot express, ``(qpos, qvel, qfrc_applied) -> None`` at every dynamics evaluation."""
         return None
 
+    def constraint_callback(self, params: Params, model) -> Callable | None:
+        """``(m, d) -> None`` run at every dynamics evaluation after the controller, for constraints MJCF cannot
+        express (it writes their forces into ``qfrc_applied``), or None. Also installable as MuJoCo's own control
+        callback where it is native code (a fleet's threads call it without Python)."""
+        return None
+
     def motor_limits(self, params: Params) -> MotorLimits:
         return MotorLimits(params.motor.torque_limit, params.motor.no_load_speed)
 
@@ -184,6 +190,7 @@ class RobotSpec(abc.ABC):
             tilt_rad=self.tilt_function(params),
             divergence_tilt_rad=math.radians(params.simulation.divergence_tilt_deg),
             passive=self.passive_forces(params),
+            constraint=self.constraint_callback(params, model),
         )
         if estimating:
             from cubli_mj.sensors import Sensors

@@ -8,7 +8,9 @@ times per step under RK4, at t, t+h/2, t+h/2 and t+h). The runner therefore
   and latches its output in ``data.ctrl`` (zero-order hold): every RK4 stage of a step sees the same input,
   and the control period is independent of the physics timestep;
 * on every call, lets the robot add state-dependent physical forces that MJCF cannot express (the Cubli's
-  aerodynamic wheel drag, say) to ``qfrc_applied``, so that they are evaluated at every RK4 stage.
+  aerodynamic wheel drag, say) to ``qfrc_applied``, so that they are evaluated at every RK4 stage;
+* on every call, after the controller, lets the robot enforce constraints MJCF cannot express (the Kugle's
+  omniwheels in its ``exact`` model), whose forces depend on this stage's input.
 
 The per-call work is plain Python floats on preallocated buffers; no numpy temporaries in the hot path.
 """
@@ -106,6 +108,7 @@ class Simulation:
     """One run of a compiled model under a controller.
 
     ``passive(qpos, qvel, qfrc_applied)`` (optional) writes extra physical forces at every dynamics
+    evaluation; ``constraint(m, d)`` (optional) runs after it and after the controller at every dynamics
     evaluation; ``tilt_rad(qpos)`` gives the robot's tilt for the divergence check.
     """
 
@@ -119,6 +122,7 @@ class Simulation:
         tilt_rad: Callable[[Sequence[float]], float],
         divergence_tilt_rad: float,
         passive: Callable | None = None,
+        constraint: Callable | None = None,
     ):
         steps_per_tick = model.opt.timestep * control_rate_hz
         steps_per_tick = 1.0 / steps_per_tick if steps_per_tick > 0 else math.inf
@@ -137,6 +141,7 @@ class Simulation:
         self.tilt_rad = tilt_rad
         self.divergence_tilt_rad = divergence_tilt_rad
         self.passive = passive
+        self.constraint = constraint
         self._requested = [0.0] * model.nu
         self._limited = [0.0] * model.nu
         self._commanded = [0.0] * model.nu
@@ -171,6 +176,11 @@ class Simulation:
         mujoco.mj_forward(self.model, d)
 
     def _callback(self, m, d) -> None:
+        self._control(m, d)
+        if self.constraint is not None:
+            self.constraint(m, d)
+
+    def _control(self, m, d) -> None:
         if self.passive is not None:
             self.passive(d.qpos, d.qvel, d.qfrc_applied)
         if not self._step_start:

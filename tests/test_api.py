@@ -35,7 +35,7 @@ def test_readme_python_examples_run(tmp_path, monkeypatch):
     for block in blocks:
         exec(compile(block, str(README), "exec"), namespace)
     assert not namespace["run"].summary["diverged"] and namespace["run"].summary["final_tilt_deg"] < 0.1
-    assert sorted(p.name for p in (tmp_path / "runs" / "api-demo").iterdir()) == [
+    assert sorted(p.name for p in (tmp_path / "runs" / "api-demo").iterdir() if not p.name.startswith(".")) == [
         "plots.png", "run.rrd", "summary.json", "trajectory.npz"]
     assert namespace["summary"]["substituted"]["controller"] == "tilt-pd"
     assert abs(namespace["sim"].time - 1.0) < 1e-9
@@ -118,7 +118,7 @@ def test_named_access_to_a_run():
     with pytest.raises(KeyError, match="tilt_deg"):
         run["tilt"]
     rollers = cubli_mj.make("kugle", overrides=["model.variant=rollers"]).run(0.05)
-    with pytest.raises(KeyError, match="rollers"):  # its qpos is not the ideal variant's layout
+    with pytest.raises(KeyError, match="rollers"):  # its qpos is not the thesis variant's layout
         rollers.qpos("x")
 
 

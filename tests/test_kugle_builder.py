@@ -1,4 +1,4 @@
-"""The ``ideal`` MuJoCo Kugle (cubli_mj/robots/kugle/builder.py): it compiles and steps without warnings, carries
+"""The ``thesis`` MuJoCo Kugle (cubli_mj/robots/kugle/builder.py): it compiles and steps without warnings, carries
 the parameter file's masses and inertias and the wheels' per-dof armature, its motors map to the wheel rates, the
 ball rolls without slip or yaw spin, and its qacc matches the thesis's model (KugleAnalytic) at static states.
 

@@ -1,5 +1,5 @@
 """Chapter 13 of issue 4 (item 5): the sliding-mode balance controller against the balance LQR of App. P, on the
-``ideal`` MuJoCo Kugle, both built from the NOMINAL parameters (models/kugle.toml) and run at 200 Hz behind the
+``thesis`` MuJoCo Kugle, both built from the NOMINAL parameters (models/kugle.toml) and run at 200 Hz behind the
 1.6 N m limit. SMC: aggressive gains (10.1), surface (8.20), as in §13 ("compared to the sliding mode controller
 using the aggressive gains and the quaternion derivative sliding surface"). LQR: (P.33) weights, gain computed in
 code (tests/test_kugle_lqr.py compares it with (P.34)), tau = tau_ss - K x_e.

@@ -1,4 +1,4 @@
-"""The Kugle's linearization at upright (issue 4 item 3): MuJoCo's ``ideal`` model by finite differences of qacc,
+"""The Kugle's linearization at upright (issue 4 item 3): MuJoCo's ``thesis`` model by finite differences of qacc,
 the analytic model of Ch. 5 and the thesis's printed (J.7)/(J.8)/(J.14), through ``crosscheck.linearization_report``
 and the three linearization checks of ``crosscheck.run_all``."""
 

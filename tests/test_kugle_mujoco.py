@@ -1,4 +1,4 @@
-"""The Kugle's ideal MuJoCo model under the sliding-mode controller in the control callback (issue 4, first
+"""The Kugle's thesis MuJoCo model under the sliding-mode controller in the control callback (issue 4, first
 closed loop): the Ch. 10 start (roll, pitch, yaw) = (10, -10, 10) deg at 200 Hz behind the 1.6 N m limit."""
 
 import math
@@ -22,7 +22,7 @@ def run():
     return params, traj, rpy
 
 
-def test_smc_balances_the_ideal_model_from_the_chapter_10_start(run):
+def test_smc_balances_the_thesis_model_from_the_chapter_10_start(run):
     """Roll and pitch within 0.1 deg after about 0.9 s, as on the analytic model (tests/test_kugle_smc.py: 0.91 s);
     yaw overshoots past 80 deg (the thesis: "more than 90 deg") and returns; the torque stays within 1.6 N m."""
     params, traj, rpy = run
@@ -56,7 +56,7 @@ def _run(controller, x0, seconds):
     return sim.run(seconds)
 
 
-def test_balance_lqr_on_the_ideal_model():
+def test_balance_lqr_on_the_thesis_model():
     """App. P's LQR from (5, -5, 5) deg at 200 Hz: roll and pitch within 0.1 deg after about 0.65 s (as on the
     analytic model, tests/test_kugle_lqr.py), the ball rolling away as for the SMC."""
     from cubli_mj.controllers.kugle.smc import quaternion_from_euler
@@ -82,7 +82,7 @@ def test_velocity_lqr_keeps_station_after_a_push():
 
 
 def test_velocity_lqr_follows_a_velocity_reference():
-    """Ch. 14: a 0.2 m/s forward command (heading frame, App. R) from rest on the ideal MuJoCo model: the ball
+    """Ch. 14: a 0.2 m/s forward command (heading frame, App. R) from rest on the thesis MuJoCo model: the ball
     reaches it (the step is not filtered, so it first backs off: non-minimum phase) and holds it."""
     from cubli_mj.controllers.kugle.lqr import VelocityLQR
     from cubli_mj.robots.kugle import builder

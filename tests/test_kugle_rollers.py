@@ -1,5 +1,5 @@
 """The Kugle's ``rollers`` MuJoCo variant (issue 4, item 2): omniwheels with passive rollers in frictional contact
-with the ball, the body on its own free joint, stock MuJoCo. Compared with ``ideal`` at looser tolerances; wheel
+with the ball, the body on its own free joint, stock MuJoCo. Compared with ``thesis`` at looser tolerances; wheel
 and ball slip measured."""
 
 import math
@@ -151,7 +151,7 @@ def test_wheel_rates_follow_the_omniwheel_kinematics(params, plant, model):
 
 @pytest.fixture(scope="module")
 def smc_runs(params, plant, model):
-    """SMC from (3, -3, 3) deg for 30 s on the rollers model and on the ideal model."""
+    """SMC from (3, -3, 3) deg for 30 s on the rollers model and on the thesis model."""
     a = math.radians(3.0)
     q0 = quaternion_from_euler(a, -a, a)
     sim = get_robot("kugle").make_simulation(
@@ -179,9 +179,9 @@ def test_smc_balances_the_rollers_model_for_30_s(params, smc_runs):
     assert np.abs(tr.ctrl).max() <= params.motor.torque_limit + 1e-12
 
 
-def test_rollers_deviation_from_ideal_and_slip(params, plant, model, smc_runs):
-    """Stated tolerances: roll/pitch RMS difference from ideal < 0.05 deg (measured ~0.013 deg), max < 0.3 deg
-    (0.17 deg, the saturated first 0.2 s); ball path within 15 % of ideal's (the slow drift of a ball that is
+def test_rollers_deviation_from_thesis_and_slip(params, plant, model, smc_runs):
+    """Stated tolerances: roll/pitch RMS difference from thesis < 0.05 deg (measured ~0.013 deg), max < 0.3 deg
+    (0.17 deg, the saturated first 0.2 s); ball path within 15 % of thesis's (the slow drift of a ball that is
     not held, ~0.25 m of 3 m); rim slip RMS < 0.03 m/s (0.02; up to 0.9 m/s in the first 0.2 s, when the
     saturated torques unload a wheel), below 5 mm/s after 1 s; ball-floor slip < 1e-5 m/s, yaw < 1e-4 rad/s."""
     tr, ti = smc_runs
@@ -214,7 +214,7 @@ def test_thesis_state_of_a_resting_tilted_body(params, model):
 
 
 def test_smc_balances_the_rollers_model_from_the_chapter_10_start(params, model):
-    """(10, -10, 10) deg for 6 s: settles like the ideal model (roll/pitch within 0.1 deg by 2 s; ideal: 0.9 s),
+    """(10, -10, 10) deg for 6 s: settles like the thesis model (roll/pitch within 0.1 deg by 2 s; thesis: 0.9 s),
     the yaw overshoot past 80 deg and back; rim slip up to ~0.15 m/s while saturated."""
     a = math.radians(10.0)
     sim = get_robot("kugle").make_simulation(

@@ -1,8 +1,8 @@
-"""The Chapter 10 scenarios of issue 4 on the ``ideal`` MuJoCo Kugle, the sliding-mode controller (aggressive gains
+"""The Chapter 10 scenarios of issue 4 on the ``thesis`` MuJoCo Kugle, the sliding-mode controller (aggressive gains
 (10.1), surface (8.20), 200 Hz zero-order hold, 1.6 N m) in the control callback and built from the NOMINAL
 parameters (models/kugle.toml) while the simulated plant may differ, as in §10.2.
 
-Measured (no friction anywhere: the ideal builder has none; the thesis's plant had 0.001, §10.2):
+Measured (no friction anywhere: the thesis builder has none; the thesis's plant had 0.001, §10.2):
 
 * §10.4, 0.5 Hz 3 deg roll sine, nominal plant: peak roll error 0.1558 deg (rms 0.1102 deg) from 1 s on, the
   same as on the analytic model (tests/test_kugle_smc.py: 0.156 deg) and as the linear in-tube loop predicts
@@ -107,7 +107,7 @@ def check_tracking_run(nominal, traj, ts, S):
 
 
 def test_sine_is_tracked_on_mujoco_with_the_analytic_error(nominal, sine_nominal):
-    """Peak roll error 0.1558 deg after 2 s (analytic model 0.156, linear loop 0.1557). Margin 2 %: the ideal
+    """Peak roll error 0.1558 deg after 2 s (analytic model 0.156, linear loop 0.1557). Margin 2 %: the thesis
     model reproduces the analytic one to solver precision; what is left is the linear loop's neglect of the
     quaternion kinematics at 3 deg (~(A/2)^2, 0.07 %) and the 1 ms sampling of the recorded peak (< 1e-4)."""
     ref, (traj, _, ts, S) = sine_nominal.reference, unpack(sine_nominal)

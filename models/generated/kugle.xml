@@ -1,4 +1,4 @@
-<mujoco model="kugle_ideal">
+<mujoco model="kugle_thesis">
   <compiler angle="radian" inertiafromgeom="false"/>
   <option timestep="0.001" noslip_tolerance="1e-12" gravity="0 0 -9.82" integrator="RK4" cone="elliptic" noslip_iterations="50"/>
   <visual>

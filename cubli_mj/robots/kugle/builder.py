@@ -1,4 +1,4 @@
-"""MJCF model (dm_control.mjcf) of the Kugle ballbot, variant ``ideal``: exactly the thesis's assumptions (§3.2).
+"""MJCF model (dm_control.mjcf) of the Kugle ballbot, variant ``thesis``: exactly the thesis's assumptions (§3.2).
 
 Structure
 ---------
@@ -54,7 +54,7 @@ wheel inertia the two differ by O(J_w (r_k/r_w)^2 |omega|^2) (3 % of the acceler
 MuJoCo's armature is the d'Alembert treatment of the (nonholonomic) wheel constraint, inertial force
 J_w (r_k/r_w)^2 C^T C omega_rel_dot with no velocity term; the thesis substitutes theta_dot(chi, chi_dot) into the
 Lagrangian and applies Euler-Lagrange (Ch. 5), which adds velocity terms that only an integrable constraint would
-justify. Which one the ``ideal`` variant should follow is open.
+justify. Which one the ``thesis`` variant should follow is open.
 """
 
 from __future__ import annotations
@@ -66,14 +66,14 @@ from cubli_mj.mjcf_util import mjcf
 from cubli_mj.params import Params
 from cubli_mj.robots.kugle.plant import KuglePlant
 
-VARIANT = "ideal"
+VARIANT = "thesis"
 ARMATURE_NUMERIC = "body_armature"
 
 BALL_RGBA = (0.80, 0.25, 0.20, 1.0)
 BODY_RGBA = (0.85, 0.85, 0.88, 0.6)
 WHEEL_RGBA = (0.15, 0.15, 0.15, 1.0)
 
-# Contact of the ideal variant, ASSUMED (not the thesis's; see the module docstring).
+# Contact of the thesis variant, ASSUMED (not the thesis's; see the module docstring).
 CONTACT_CONDIM = 4
 SLIDING_FRICTION = 2.0     # [-] Coulomb coefficient, high: the noslip solver keeps the contact inside the cone
 TORSIONAL_FRICTION = 0.2   # [m] torque limit / normal force; yaw torque on the ball is at most ~9 N m vs ~170 N
@@ -99,12 +99,12 @@ def rest_height(plant: KuglePlant) -> float:
 def _check_supported(plant: KuglePlant, source) -> None:
     if plant.B_vk or plant.B_vm or plant.B_vb:
         raise ValueError(
-            f"{source}: [friction] ball/wheel/body: the ideal Kugle builder does not model viscous friction yet "
+            f"{source}: [friction] ball/wheel/body: the thesis Kugle builder does not model viscous friction yet "
             "(set all three to 0)")
 
 
 def build_mjcf(params: Params) -> mjcf.RootElement:
-    """The ``ideal`` Kugle as an ``mjcf.RootElement`` (compile its XML with :func:`model_from_xml`)."""
+    """The ``thesis`` Kugle as an ``mjcf.RootElement`` (compile its XML with :func:`model_from_xml`)."""
     plant = KuglePlant.from_params(params)
     _check_supported(plant, params.source)
     sim = params.simulation
@@ -167,7 +167,7 @@ def build_mjcf(params: Params) -> mjcf.RootElement:
 
 
 def to_xml(params: Params) -> str:
-    """The MJCF text of the ``ideal`` Kugle (compile it with :func:`model_from_xml`, not a plain MjModel loader)."""
+    """The MJCF text of the ``thesis`` Kugle (compile it with :func:`model_from_xml`, not a plain MjModel loader)."""
     return build_mjcf(params).to_xml_string(precision=16, zero_threshold=1e-300)
 
 
@@ -221,7 +221,7 @@ def model_from_path(path) -> "object":
 
 
 def compile_model(params: Params):
-    """A compiled ``mujoco.MjModel`` of the ``ideal`` Kugle, armature applied."""
+    """A compiled ``mujoco.MjModel`` of the ``thesis`` Kugle, armature applied."""
     return model_from_xml(to_xml(params))
 
 

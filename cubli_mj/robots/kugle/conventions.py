@@ -1,4 +1,4 @@
-"""The Kugle's state conventions (``ideal`` variant): MuJoCo's layout and the thesis's state (5.97).
+"""The Kugle's state conventions (``thesis`` variant): MuJoCo's layout and the thesis's state (5.97).
 
 =========  ========================================================================================
 ``qpos``   ``[x, y, z, qk_w, qk_x, qk_y, qk_z, qr_w, qr_x, qr_y, qr_z]``: the ball's free joint ``ball`` (centre
@@ -82,7 +82,7 @@ def thesis_accelerations(qpos, qvel, qacc) -> np.ndarray:
 class OnThesisState:
     """A Kugle controller of ``controllers/kugle/`` (which work on the thesis's state (5.97)) fed from a MuJoCo
     model's (qpos, qvel) through that model's elementwise boundary conversion ``to_thesis_state``
-    (:func:`thesis_state_entries` for the ideal variant, ``rollers.thesis_state_entries`` for the rollers variant).
+    (:func:`thesis_state_entries` for the thesis variant, ``rollers.thesis_state_entries`` for the rollers variant).
 
     Elementwise when the controller is: it then gets the state's 12 entries (floats, or the fleet's (N,) arrays) and
     its output is passed on as it is; any other controller gets the state as an array and returns a list of

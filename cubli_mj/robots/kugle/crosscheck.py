@@ -1,9 +1,9 @@
-"""The Kugle's cross-checks so far (issue 4, in progress): the ``ideal`` MuJoCo model against the analytic model
+"""The Kugle's cross-checks so far (issue 4, in progress): the ``thesis`` MuJoCo model against the analytic model
 of Ch. 5 (``analytic.py``, derived with sympy) and against the thesis's assumptions (§3.2), and the linearization
 at upright against (J.7)/(J.8)/(J.14) (:func:`linearization_report`). The coupled linearization (J.10)-(J.13)
 (:func:`coupled_linearization_checks`), the planar model of App. K and (S.10) (:func:`planar_checks`) follow.
 
-The ball-floor contact is the only departure from the thesis in the ``ideal`` model: torsional
+The ball-floor contact is the only departure from the thesis in the ``thesis`` model: torsional
 friction stops yaw spin and the noslip solver suppresses slip. At static states the two models agree to the
 contact's softness; at moving states they agree when the wheel inertia is zero and differ by terms of order
 J_w (r_k/r_w)^2 |omega|^2 when it is not: MuJoCo treats the wheels as inertia on the body's rotation relative to
@@ -160,7 +160,7 @@ def mujoco_accelerations(plant: KuglePlant, model, data, x, tau) -> np.ndarray:
 
 
 def mujoco_linearization(params: Params, eps: float = FD_EPS) -> tuple[np.ndarray, np.ndarray]:
-    """(A, B) of the ``ideal`` MuJoCo model at upright by central differences (coordinates above): 12 x 12 with
+    """(A, B) of the ``thesis`` MuJoCo model at upright by central differences (coordinates above): 12 x 12 with
     NaN in the q0 and qd0 columns (not reachable by MuJoCo states), and 12 x 3."""
     plant = KuglePlant.from_params(params)
     model = builder.compile_model(params)
@@ -217,7 +217,7 @@ def _fmt(z) -> str:
 
 
 def linearization_report(params: Params) -> dict:
-    """A, B and the eigenvalues at upright (J.1) of MuJoCo's ``ideal`` model (finite differences of qacc), the
+    """A, B and the eigenvalues at upright (J.1) of MuJoCo's ``thesis`` model (finite differences of qacc), the
     analytic model of Ch. 5 (with the parameters as given and with J_bx/J_by swapped) and the thesis's printed
     (J.7)/(J.8)/(J.14), in the state (5.97) (coordinates above)."""
     lin = linearizations(params)
@@ -626,7 +626,7 @@ def planar_checks(params: Params) -> list[CheckResult]:
     cq_mj = float(A_mj[6, 4] - (B_mj[6] @ u) * A_mj[10, 4] / (B_mj[10] @ u))
     cq_planar = 2.0 * planar_steady_coefficient(pp)
     return [
-        CheckResult("planar model (K.46)-(K.51) = MuJoCo ideal: 0.3 s from 1.5 deg pitch, planar torque, pitch",
+        CheckResult("planar model (K.46)-(K.51) = MuJoCo thesis: 0.3 s from 1.5 deg pitch, planar torque, pitch",
                     err_th, 1e-6, "rad",
                     "the x-z plane is a mirror plane, so the motion is exactly planar (out-of-plane states in the "
                     "details) and App. K is exact there with the lumped wheel; both integrate with RK4 at "
@@ -636,7 +636,7 @@ def planar_checks(params: Params) -> list[CheckResult]:
                     {"x_max_abs_error_m": err_x, "out_of_plane_max": float(out_of_plane),
                      "final_mujoco": mj[-1].tolist(), "final_planar": pl[-1].tolist(),
                      "J_w_planar": pp["J_w"], "torques": tau.tolist()}),
-        CheckResult("planar model (K.46)-(K.51) = MuJoCo ideal: the same run, ball position x", err_x, 1e-6, "m",
+        CheckResult("planar model (K.46)-(K.51) = MuJoCo thesis: the same run, ball position x", err_x, 1e-6, "m",
                     "as for the pitch"),
         CheckResult("(S.10) c_q: MuJoCo (xdd / q2 at constant tilt, from its linearization) = 2 x planar K2 formula",
                     abs(cq_mj - cq_planar) / cq_planar, 2e-4, "relative",

@@ -1,6 +1,6 @@
 """Jespersen (seed 002), the Kugle ballbot: the balance controller's simulations of Chapter 10 and the
 sliding-mode / balance-LQR comparison of §13.1, as experiments (see :mod:`cubli_mj.experiments`), on the
-``ideal`` MuJoCo model.
+``thesis`` MuJoCo model.
 
 Set-up common to all (§10.2, §13): the controller runs at 200 Hz with a zero-order hold behind the 1.6 N m limit
 and is built from the NOMINAL parameters (models/kugle.toml, Table 2.1, centre of mass aligned (10.2)); the
@@ -163,7 +163,7 @@ def _panels(reference, keep: dict):
 
 def run_scenario(label: str, controller: str, plant_params, nominal_params, reference, start_deg: float,
                  duration: float) -> ScenarioRun:
-    """The ideal MuJoCo model of ``plant_params`` at rest at (a, -a, a) deg under ``controller`` built from
+    """The thesis MuJoCo model of ``plant_params`` at rest at (a, -a, a) deg under ``controller`` built from
     ``nominal_params`` tracking ``reference``, for ``duration`` seconds."""
     ctrl = make_controller(controller, nominal_params, reference)
     keep = {}
@@ -467,12 +467,12 @@ def ch10_smc_step() -> ex.Outcome:
                               "the clip ('around 0.5 s', half its last digit)",
                     if_differs="the yaw keeps growing after the torque has left the clip"),
     ]
-    names = ("MuJoCo ideal", "clip only (thesis's motor)")
+    names = ("MuJoCo thesis", "clip only (thesis's motor)")
     figures = {"fig10-2": _angles("Kugle Fig. 10.2: zero reference from (10, -10, 10) deg (SMC)", [run, clip], names),
                "fig10-3": _torques("Kugle Fig. 10.3: control torque; green: tube crossings", [run, clip], names, e),
                "fig10-4": _sliding("Kugle Fig. 10.4: sliding variables; red: epsilon-tube", [run, clip], names, e)}
     return ex.Outcome(claims, figures, [run.sim.logged, clip.sim.logged],
-                      {"mujoco_ideal": m, "clip_only": mc, "roll_pitch_within_1_from_s": within_1,
+                      {"mujoco_thesis": m, "clip_only": mc, "roll_pitch_within_1_from_s": within_1,
                        "analytic_model": "tests/test_kugle_smc.py: tube entries 0.27, 0.505, 2.11 s, torque "
                                          "unsaturated from 0.505 s, peak yaw 103.6 deg"})
 
@@ -664,7 +664,7 @@ def ch10_com_misalignment() -> ex.Outcome:
         ex.close_to("the thesis's simulation: steady acceleration y'' = -0.0563 m/s^2 (§10.6)",
                     "fitted y'' over 3-6 s [m/s^2]", -0.0563, float(acc[1]), 1e-4,
                     if_differs="the thesis attributes its 1.7 % over (10.5) to the 0.001 friction of its plant, "
-                               "which the ideal model leaves out; ours equals (10.5) to 0.02 %"),
+                               "which the thesis model leaves out; ours equals (10.5) to 0.02 %"),
         ex.close_to("(10.5): acceleration per radian of equivalent tilt c_q / 2 = 7.265 m/s^2 (from (S.10))",
                     "measured y'' / asin(p_y / l) [m/s^2/rad]", 7.265, coefficient, 0.005,
                     if_agrees="docs/errata.md K2: it is not g; the wheel torque also accelerates the ball and the "
@@ -931,7 +931,7 @@ def estimators_in_the_loop() -> ex.Outcome:
                   f"qekf+vekf pushed by {PUSH_N:g} N for {PUSH_S:g} s at 1, 3, 5 s [m/s]", float(v_push.max()),
                   upper=0.2, seed_value=0.2,
                   if_agrees=f"at a peak true speed of {speed[pushed.label]:.2f} m/s, so a zero estimate would "
-                            "fail; far below the robot's: the ideal model has exact encoders on "
+                            "fail; far below the robot's: the thesis model has exact encoders on "
                             "rolling-without-slip wheels, no vibration and no ball deformation",
                   if_differs=f"the VEKF's error is larger in the loop than on the robot (peak true speed "
                              f"{speed[pushed.label]:.2f} m/s)"),
@@ -986,7 +986,7 @@ LIMIT_TESTS = {"zero": 4.0, "sine": SINE_DURATION}
 
 
 def _law(controller: str, nominal, reference):
-    """The ``controller`` (smc, lqr) built from ``nominal`` tracking ``reference``, fed from the ideal model's
+    """The ``controller`` (smc, lqr) built from ``nominal`` tracking ``reference``, fed from the thesis model's
     (qpos, qvel), without :class:`Logged`'s bookkeeping (a fleet calls it on arrays)."""
     from cubli_mj.robots.kugle.robot import variant
 

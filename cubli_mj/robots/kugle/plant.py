@@ -110,7 +110,10 @@ SCHEMA = {
         "gravity": Field(float, "m/s^2", "nonnegative", "g, Table 2.1"),
     },
     "simulation": SIMULATION_SECTION,
-    "model": optional({"variant": Field(str, check=("ideal", "rollers"), doc="MuJoCo model: ideal or rollers")}),
+    "model": optional({
+        "variant": Field(str, check=("exact", "thesis", "rollers"), doc="MuJoCo model: exact, thesis or rollers"),
+        "drivetrain": Field(bool, doc="exact variant: the rotor turning at n_gear times the wheel (else lumped J_w)"),
+    }),
     "sensors": SENSORS_SECTION,
     "estimator": optional({
         "calibration_s": Field(float, "s", "positive", "start-up rest period for the gyro bias and the tilt"),

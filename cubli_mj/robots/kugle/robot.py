@@ -1,5 +1,5 @@
 """The Kugle ballbot (Jespersen 2019) as the shared machinery sees it (:class:`cubli_mj.robot.RobotSpec`), in two
-MuJoCo variants (``[model] variant``): ``ideal`` (builder.py: the thesis's kinematics exactly, per-dof armature)
+MuJoCo variants (``[model] variant``): ``thesis`` (builder.py: the thesis's kinematics exactly, per-dof armature)
 and ``rollers`` (rollers.py: omniwheels with passive rollers in frictional contact, the body on its own free
 joint). Each variant is a :class:`Variant`: its model, its state conversions and what it supports. The
 controllers (``controllers/kugle/``) work on the thesis's state (5.97) and are fed through the variant's
@@ -19,7 +19,7 @@ import numpy as np
 
 from cubli_mj.params import ParamError, Params
 from cubli_mj.robot import RobotSpec
-from cubli_mj.robots.kugle import builder, conventions, rollers
+from cubli_mj.robots.kugle import builder, conventions, exact, rollers
 from cubli_mj.robots.kugle.conventions import OnThesisState
 from cubli_mj.robots.kugle.plant import KuglePlant
 from cubli_mj.simulation import MotorLimits
@@ -38,9 +38,11 @@ class Variant:
     #: whether the variant has the sensor models (the estimators run on it) and the layout of the labels
     sensors: bool
     labels_fit: bool
+    #: (model) -> the (m, d) callback that enforces the model's constraints at every dynamics evaluation, or None
+    constraint: Callable | None = None
 
 
-def _ideal_rest_state(params: Params, q_body):
+def _thesis_rest_state(params: Params, q_body):
     from cubli_mj.robots.kugle.analytic import KugleAnalytic
 
     return builder.mujoco_state(KuglePlant.from_params(params), KugleAnalytic.state(q=q_body))
@@ -51,9 +53,12 @@ def _rollers_rest_state(params: Params, q_body):
 
 
 VARIANTS = {
-    "ideal": Variant(builder.to_xml, builder.model_from_xml, conventions.thesis_state_entries,
-                     conventions.body_quaternion, conventions.body_tilt, _ideal_rest_state, sensors=True,
-                     labels_fit=True),
+    "exact": Variant(exact.to_xml, exact.compile_xml, exact.thesis_state_entries, exact.body_quaternion,
+                     exact.body_tilt, exact.rest_state, sensors=True, labels_fit=False,
+                     constraint=exact.constraint_callback),
+    "thesis": Variant(builder.to_xml, builder.model_from_xml, conventions.thesis_state_entries,
+                      conventions.body_quaternion, conventions.body_tilt, _thesis_rest_state, sensors=True,
+                      labels_fit=True),
     "rollers": Variant(rollers.to_xml, None, rollers.thesis_state_entries, rollers.body_quaternion,
                        rollers.body_tilt, _rollers_rest_state, sensors=False, labels_fit=False),
 }
@@ -97,7 +102,7 @@ class KugleSpec(RobotSpec):
     def build_model(self, params: Params, with_sensors: bool = False):
         if with_sensors and not variant(params).sensors:
             raise ParamError(f"model.variant = {params.model.variant!r} has no sensor models (the estimators run on "
-                             "'ideal')")
+                             "'thesis')")
         return super().build_model(params, with_sensors)
 
     def motor_limits(self, params: Params) -> MotorLimits:
@@ -106,6 +111,10 @@ class KugleSpec(RobotSpec):
 
     def tilt_function(self, params: Params):
         return variant(params).tilt_rad
+
+    def constraint_callback(self, params: Params, model):
+        make = variant(params).constraint
+        return make(model) if make is not None else None
 
     def labels_fit(self, params: Params) -> bool:
         return variant(params).labels_fit
@@ -121,19 +130,19 @@ class KugleSpec(RobotSpec):
         return variant(params).rest_state(params, quaternion_from_euler(a, -a, a))
 
     def tilt_rad(self, qpos) -> float:
-        """The ideal variant's tilt (:meth:`tilt_function` gives each variant's)."""
+        """The thesis variant's tilt (:meth:`tilt_function` gives each variant's)."""
         return conventions.body_tilt(qpos)
 
     def body_quaternion(self, qpos) -> np.ndarray:
         return np.array(conventions.body_quaternion(qpos))
 
     def turn_about_vertical(self, qpos, turn) -> np.ndarray:
-        """The ideal variant turned about the vertical: the ball's orientation qk (qpos[3:7]) turns, and with it
+        """The thesis variant turned about the vertical: the ball's orientation qk (qpos[3:7]) turns, and with it
         the body's attitude qk o qr (the ball's centre stays where it is)."""
         from cubli_mj import quaternion as quat
 
         if len(qpos) != len(self.qpos_labels):
-            raise ParamError("model.variant = 'rollers': a start turned about the vertical is given for 'ideal' only")
+            raise ParamError("model.variant = 'rollers': a start turned about the vertical is given for 'thesis' only")
         out = np.array(qpos, dtype=float)
         out[3:7] = quat.multiply(turn, out[3:7])
         return out

@@ -1,11 +1,11 @@
 """MJCF model (dm_control.mjcf) of the Kugle ballbot, variant ``rollers``: real omniwheels in frictional contact.
 
-Stock MuJoCo, no patches. Unlike the ``ideal`` variant (builder.py), nothing here enforces the thesis's
+Stock MuJoCo, no patches. Unlike the ``thesis`` variant (builder.py), nothing here enforces the thesis's
 kinematics: the wheel rates follow the body-ball rotation only through friction at the rollers.
 
 Structure
 ---------
-* ``ball``: free joint ``ball``, sphere r_k, M_k, J_k (Kugle Table 2.1), the same ball-floor contact as the ideal
+* ``ball``: free joint ``ball``, sphere r_k, M_k, J_k (Kugle Table 2.1), the same ball-floor contact as the thesis
   variant (condim 4, elliptic cones, builder.CONTACT_* constants, noslip solver).
 * ``body``: a second FREE joint ``body`` (not attached to the ball). Its frame is the thesis's {B} (origin at the
   ball centre when the wheels just touch). It rests on the ball through the three wheels' rollers.
@@ -35,10 +35,10 @@ Contact parameters
 ------------------
 Roller-ball: explicit pairs, condim 3 (the roller hinge already frees the axial direction; no torsion needed),
 friction 1.0 (rubber on rubber; the torque limit needs 1.6 / r_w = 32 N against ~75 N normal load per wheel, so
-0.43 at rest), solref (4 ms, 1), solimp (0.99, 0.999, 1 mm). The noslip solver of the ideal variant's floor
+0.43 at rest), solref (4 ms, 1), solimp (0.99, 0.999, 1 mm). The noslip solver of the thesis variant's floor
 contact is kept (it acts on every contact, the roller contacts included). Measured: at the saturated start of the
 SMC the torques' net tangential force unloads one wheel at a time for ~0.2 s (the normal force of a wheel reaches
-0: the unilateral tripod cannot supply the joint force the ideal ball joint does), and that wheel slips (rim slip
+0: the unilateral tripod cannot supply the joint force the thesis model's ball joint does), and that wheel slips (rim slip
 up to 0.9 m/s with friction 1.0, 0.14 m/s with 2.0); afterwards slip is below 5 mm/s.
 
 Timestep 1 ms (implicitfast); 0.5 ms and 2.5 ms give the same balance (late tilt 0.024 deg), RK4 works at twice
@@ -50,7 +50,7 @@ Each wheel has M_w (Table 2.1): N rollers of ROLLER_MASS and the hub the rest. T
 the shaft is physical; the rest of J_w (D.9) (J_ow's excess and the reflected rotor n^2 (J_m + J_g)) is armature on
 the wheel hinge, so the total about the shaft is J_w. The wheels' mass is inside M_b (Table 2.1), so the body's own
 inertial is the thesis's (M_b, p_COM, J_b) minus the three wheels (parallel-axis theorem): body + wheels at rest
-have exactly the ideal variant's mass, centre of mass and inertia. Roller hinges carry a small armature
+have exactly the thesis variant's mass, centre of mass and inertia. Roller hinges carry a small armature
 ROLLER_ARMATURE = 2e-6 kg m^2 (their own spin inertia is 3e-7 kg m^2; ASSUMED, runs without it not tried).
 
 Layout
@@ -58,7 +58,7 @@ Layout
 ``qpos``: [ball x, y, z, q_K (4) | body pos (3), q_B (world <- body, 4) | wheel_1, its N rollers | wheel_2, ... ]
 ``qvel``: [ball v (3), ball omega (ball frame, 3) | body v (3), body omega (body frame, 3) | wheel_1, rollers, ...]
 (nq = 14 + 3 (N + 1), nv = 12 + 3 (N + 1)); :func:`wheel_qpos_index` / :func:`wheel_qvel_index` give the hinges.
-``ctrl`` (3,): tau_0..2 as in the ideal variant.
+``ctrl`` (3,): tau_0..2 as in the thesis variant.
 """
 
 from __future__ import annotations
@@ -302,7 +302,7 @@ def thesis_state(qpos, qvel) -> np.ndarray:
 
 
 def omega_rel(qpos, qvel) -> np.ndarray:
-    """The body's angular velocity relative to the ball, in body coordinates (the ideal variant's body qvel)."""
+    """The body's angular velocity relative to the ball, in body coordinates (the thesis variant's body qvel)."""
     qk, qb = np.asarray(qpos[3:7], float), np.asarray(qpos[10:14], float)
     w_k_world = quat.rotate(qk, np.asarray(qvel[3:6], float))
     return np.asarray(qvel[9:12], float) - quat.rotate(quat.conjugate(qb), w_k_world)
