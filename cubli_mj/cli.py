@@ -13,7 +13,7 @@ import os
 import sys
 from pathlib import Path
 
-from cubli_mj.fileio import atomic_path
+from cubli_mj.fileio import OutputError, OutputFolder, atomic_path, check_writable_folder
 from cubli_mj.params import ParamError
 from cubli_mj.resources import model_file
 
@@ -244,15 +244,11 @@ def cmd_simulate(args) -> int:
                overrides=args.set)
     disturbances = _disturbances(args)
     out = args.out if args.out is not None else Path("runs") / f"{sim.robot.name}-{sim.controller_name}"
-    if out.exists() and not out.is_dir():
-        raise ParamError(f"--out {out}: exists and is not a directory")
+    check_writable_folder(out)
     sim.initial_state(args.tilt)  # a bad --tilt fails before any directory is made
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ParamError(f"--out {out}: cannot create the directory ({exc.strerror or exc})") from None
-    run = sim.run(args.duration, tilt_deg=args.tilt, seed=args.seed, disturbances=disturbances, progress=True)
-    written = run.save(out, rerun=not args.no_rerun, plot=not args.no_plot)
+    with OutputFolder(out) as folder:  # locked for the whole run: a second process on it is refused
+        run = sim.run(args.duration, tilt_deg=args.tilt, seed=args.seed, disturbances=disturbances, progress=True)
+        written = run.save(folder, rerun=not args.no_rerun, plot=not args.no_plot)
     _print_summary(run.summary, out, written)
     return EXIT_FAILED if run.summary["diverged"] else EXIT_OK
 
@@ -365,9 +361,9 @@ def cmd_experiment(args) -> int:
         raise ParamError("experiment needs a NAME (or --list)")
     experiments.get_experiment(args.name)  # a bad name fails before any directory is made
     out = args.out if args.out is not None else Path("runs") / "experiments" / args.name
-    if out.exists() and not out.is_dir():
-        raise ParamError(f"--out {out}: exists and is not a directory")
-    summary, written = experiments.run_experiment(args.name, out)
+    check_writable_folder(out)
+    with OutputFolder(out) as folder:
+        summary, written = experiments.run_experiment(args.name, folder)
     print(experiments.format_summary(summary))
     print(f"  written  {out}/: {', '.join(written)}")
     return EXIT_OK
@@ -414,7 +410,7 @@ def main(argv=None) -> int:
     args = _build_parser().parse_args(argv)
     try:
         return COMMANDS[args.command](args)
-    except ParamError as exc:
+    except (ParamError, OutputError) as exc:
         sys.stderr.write(f"cubli-mj: error: {exc}\n")
         return EXIT_BAD_INPUT
     except BrokenPipeError:  # the output was piped into something that stopped reading (| head)

@@ -15,9 +15,10 @@ the seed's, and the simulations behind them. :func:`write` puts into the output 
   ``<run label>/plots``),
 * ``summary.json`` last: the claims with their verdicts and reasons, the measured details, what was written.
 
-Each file is written to a temporary name and renamed into place; the previous ``summary.json`` and the figures
-it lists are removed first, so an interrupted experiment never leaves a summary vouching for files it did not
-write, and no other file in the directory is touched.
+The files are staged and swapped in as a set, ``summary.json`` last, under the folder's lock
+(:class:`cubli_mj.fileio.OutputFolder`); the files an earlier run wrote there and this one does not are removed
+as the folder's manifest lists them (never as a ``summary.json`` lists them: that file may be anyone's), and no
+other file in the directory is touched.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
-from cubli_mj.fileio import atomic_path
+from cubli_mj.fileio import OutputFolder
 from cubli_mj.params import ParamError
 
 AGREES, DIFFERS, NOT_COMPARABLE = "agrees", "differs", "not comparable"
@@ -259,16 +260,6 @@ def verdict_counts(claims: Sequence[Claim]) -> dict[str, int]:
     return {v: sum(c.verdict == v for c in claims) for v in VERDICTS}
 
 
-def _previous_figures(out: Path) -> list[str]:
-    """The figure files an earlier experiment's ``summary.json`` in ``out`` lists (plain names only: nothing
-    outside ``out`` and nothing the summary does not name is ever removed)."""
-    try:
-        figures = json.loads((out / "summary.json").read_text()).get("figures", [])
-    except (OSError, ValueError, AttributeError):
-        return []
-    return [f for f in figures if isinstance(f, str) and f.endswith(".png") and Path(f).name == f]
-
-
 def outcome_summary(experiment: Experiment, outcome: Outcome, wall_time_s: float, figures: Sequence[str] = (),
                     substitute: Substitute = Substitute()) -> dict:
     """The experiment's ``summary.json`` dict: the claims with their verdicts and reasons, the measured details,
@@ -305,35 +296,39 @@ def outcome_summary(experiment: Experiment, outcome: Outcome, wall_time_s: float
     return jsonable(summary)
 
 
-def write(experiment: Experiment, outcome: Outcome, out: Path, wall_time_s: float,
+def write(experiment: Experiment, outcome: Outcome, out, wall_time_s: float,
           substitute: Substitute = Substitute()) -> list[str]:
-    """Write the experiment's artefacts into ``out`` (see the module docstring); returns the names written."""
-    from cubli_mj import rerun_log
-
+    """Write the experiment's artefacts into ``out`` (a path, or an entered :class:`cubli_mj.fileio.OutputFolder`;
+    see the module docstring); returns the names written."""
     if not outcome.runs:
         raise ValueError(f"experiment {experiment.name}: no simulation to log in run.rrd")
     summary = outcome_summary(experiment, outcome, wall_time_s, [f"{stem}.png" for stem in outcome.figures],
                               substitute)  # checks the verdicts before anything is touched
-    out.mkdir(parents=True, exist_ok=True)
-    for stale in _previous_figures(out):  # figures of an earlier experiment in this directory
-        (out / stale).unlink(missing_ok=True)
-    (out / "summary.json").unlink(missing_ok=True)
+    if isinstance(out, OutputFolder):
+        return _write_into(experiment, outcome, out, summary)
+    with OutputFolder(Path(out)) as folder:
+        return _write_into(experiment, outcome, folder, summary)
+
+
+def _write_into(experiment: Experiment, outcome: Outcome, folder: OutputFolder, summary: dict) -> list[str]:
+    from cubli_mj import rerun_log
+
     written = []
     for stem, figure in outcome.figures.items():
-        with atomic_path(out / f"{stem}.png") as tmp:
-            figure.savefig(tmp, format="png", dpi=120)
+        figure.savefig(folder.stage(f"{stem}.png"), format="png", dpi=120)
         written.append(f"{stem}.png")
-    rerun_log.write_runs_rrd(out / "run.rrd", outcome.runs, f"{experiment.name}: {experiment.title}")
+    rerun_log.write_runs_rrd(folder.stage("run.rrd"), outcome.runs, f"{experiment.name}: {experiment.title}")
     written.append("run.rrd")
-    with atomic_path(out / "summary.json") as tmp:
-        tmp.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    folder.stage("summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
     written.append("summary.json")
+    folder.commit(written)
     return written
 
 
-def run_experiment(name: str, out: Path | None, *, controller=None, params=None) -> tuple[dict, list[str]]:
+def run_experiment(name: str, out, *, controller=None, params=None) -> tuple[dict, list[str]]:
     """Run the experiment ``name`` (with ``controller`` and ``params`` in place of its own, see
-    :class:`Substitute`) and, when ``out`` is given, write its artefacts there; returns (summary, files written)."""
+    :class:`Substitute`) and, when ``out`` is given (a path or an entered
+    :class:`cubli_mj.fileio.OutputFolder`), write its artefacts there; returns (summary, files written)."""
     experiment = get_experiment(name)
     substitute = Substitute(controller, params)
     token = _SUBSTITUTE.set(substitute)
@@ -346,7 +341,8 @@ def run_experiment(name: str, out: Path | None, *, controller=None, params=None)
     if out is None:
         return outcome_summary(experiment, outcome, wall, [], substitute), []
     written = write(experiment, outcome, out, wall, substitute)
-    return json.loads((out / "summary.json").read_text()), written
+    folder = out.path if isinstance(out, OutputFolder) else Path(out)
+    return json.loads((folder / "summary.json").read_text()), written
 
 
 def format_summary(summary: dict) -> str:

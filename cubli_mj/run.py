@@ -1,10 +1,10 @@
 """A finished run (:class:`Run`): its summary, its trajectory with named access, its plot, its artefacts.
 
-Artefacts in the output directory (:meth:`Run.save`, which ``cubli-mj simulate`` uses): ``trajectory.npz``, ``run.rrd`` and ``plots.png`` (unless disabled) and
-``summary.json``. Each is written to a temporary file in the same directory and renamed into place,
-``summary.json`` last, so
-an interrupted run never leaves a file that looks complete, and files of the user's other than these three
-are never touched.
+Artefacts in the output directory (:meth:`Run.save`, which ``cubli-mj simulate`` uses): ``trajectory.npz``,
+``run.rrd`` and ``plots.png`` (unless disabled) and ``summary.json``. They are staged in a hidden folder and
+swapped in as a set, ``summary.json`` last, under the folder's lock (:class:`cubli_mj.fileio.OutputFolder`), so
+an interrupted run never leaves a mixed set or a summary that vouches for files it did not write, and files
+this project did not write are never touched.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from typing import Sequence
 
 import numpy as np
 
-from cubli_mj.fileio import atomic_path
+from cubli_mj.fileio import OutputFolder
 from cubli_mj.simulation import Trajectory
 
 
@@ -257,24 +257,28 @@ class Run:
         rerun_log.write_rrd(Path(path), self.model, self.trajectory, self.panels(), self.title)
         return Path(path)
 
-    def save(self, out: str | Path, *, rerun: bool = True, plot: bool = True) -> list[str]:
+    def save(self, out, *, rerun: bool = True, plot: bool = True) -> list[str]:
         """Write ``trajectory.npz``, ``run.rrd`` (unless ``rerun`` is False), ``plots.png`` (unless ``plot`` is
         False) and ``summary.json`` into the directory ``out``; returns the names written, in order.
 
-        Each file goes to a temporary name and is renamed into place, ``summary.json`` last; the previous run's
-        ``summary.json`` is removed first (so no old summary vouches for half-new files), and its ``run.rrd`` /
-        ``plots.png`` too when this run does not rewrite them. Other files in ``out`` are never touched."""
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        stale = ["summary.json"] + (["run.rrd"] if not rerun else []) + (["plots.png"] if not plot else [])
-        for name in stale:
-            (out / name).unlink(missing_ok=True)
-        with atomic_path(out / "trajectory.npz") as tmp, open(tmp, "wb") as f:
+        ``out`` is a path or an entered :class:`cubli_mj.fileio.OutputFolder` (the CLI's, locked before the run).
+        The files are staged and swapped in as a set, ``summary.json`` last; the files an earlier run of this
+        project wrote there and this one does not (``run.rrd`` after ``rerun=False``, say) are removed; no other
+        file is touched. Raises :class:`cubli_mj.fileio.OutputError` when ``out`` cannot be used (another
+        process is writing there, not writable)."""
+        if isinstance(out, OutputFolder):
+            return self._save_into(out, rerun, plot)
+        with OutputFolder(Path(out), option="out") as folder:
+            return self._save_into(folder, rerun, plot)
+
+    def _save_into(self, folder: OutputFolder, rerun: bool, plot: bool) -> list[str]:
+        names = ["trajectory.npz"] + (["run.rrd"] if rerun else []) + (["plots.png"] if plot else []) + ["summary.json"]
+        with open(folder.stage("trajectory.npz"), "wb") as f:
             np.savez_compressed(f, **self.series())
         if rerun:
-            self.log_rerun(out / "run.rrd")
+            self.log_rerun(folder.stage("run.rrd"))
         if plot:
-            self.plot(out / "plots.png")
-        with atomic_path(out / "summary.json") as tmp:
-            tmp.write_text(json.dumps(self.summary, indent=2, allow_nan=False) + "\n")
-        return ["trajectory.npz"] + (["run.rrd"] if rerun else []) + (["plots.png"] if plot else []) + ["summary.json"]
+            self.plot(folder.stage("plots.png"))
+        folder.stage("summary.json").write_text(json.dumps(self.summary, indent=2, allow_nan=False) + "\n")
+        folder.commit(names)
+        return names

@@ -50,8 +50,10 @@ def test_registry_names_are_unique_and_belong_to_robots():
 def test_write_puts_summary_last_and_removes_stale_files(tmp_path):
     e = ex.get_experiment("mirante-4.5.2")
     outcome = e.run()
-    (tmp_path / "old-figure.png").write_bytes(b"stale")  # written by an earlier experiment here
-    (tmp_path / "summary.json").write_text(json.dumps({"figures": ["old-figure.png", "../outside.png"]}))
+    earlier = ex.Outcome(outcome.claims, {"old-figure": outcome.figures[next(iter(outcome.figures))]}, outcome.runs)
+    ex.write(e, earlier, tmp_path, 1.0)  # an earlier experiment here wrote old-figure.png (its manifest says so)
+    assert (tmp_path / "old-figure.png").exists()
+    (tmp_path / "summary.json").write_text(json.dumps({"figures": ["photo.png", "../outside.png"]}))  # not ours
     (tmp_path / "photo.png").write_bytes(b"the user's")
     (tmp_path / "notes.txt").write_text("the user's")
     written = ex.write(e, outcome, tmp_path, 1.0)
@@ -85,7 +87,8 @@ def test_cli_lists_runs_and_rejects_bad_names(tmp_path, capsys):
     assert main(["experiment", "mirante-4.5.2", "--out", str(tmp_path / "m")]) == 0
     out = capsys.readouterr().out
     assert "mirante-4.5.2" in out and "[agrees]" in out
-    assert {p.name for p in (tmp_path / "m").iterdir()} == {"summary.json", "run.rrd", "scenario-4.5.2.png"}
+    visible = {p.name for p in (tmp_path / "m").iterdir() if not p.name.startswith(".")}  # not the lock, manifest
+    assert visible == {"summary.json", "run.rrd", "scenario-4.5.2.png"}
 
 
 def test_view_says_how_without_a_display(tmp_path, capsys, monkeypatch):
