@@ -23,6 +23,7 @@ runs through :class:`OnePerRun`, one instance per run called in a Python loop (s
 from __future__ import annotations
 
 import math
+from contextlib import nullcontext
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -32,6 +33,7 @@ import numpy as np
 
 from cubli_mj.params import ParamError, Params
 from cubli_mj.sim import make
+from cubli_mj.simulation import control_callback
 
 
 class Elementwise:
@@ -317,6 +319,13 @@ class Fleet:
                              "the law is elementwise; pass make_controller=<a function returning a new one>")
         self.limits = self.robot.motor_limits(self.params)
         self.passive = self.robot.passive_forces(self.params)
+        # a constraint the model's runs need at every dynamics evaluation (the Kugle's exact omniwheels): MuJoCo's
+        # threads call it as the control callback while the batch steps, so it must be native code
+        constraint = self.sim.simulation.constraint
+        self.native_constraint = getattr(constraint, "native", None)
+        if constraint is not None and self.native_constraint is None:
+            raise ParamError(f"the {robot}'s model ({self.params.model.variant!r}) needs its compiled constraint in a "
+                             "fleet, and this machine has no C compiler (run it on the single path, cubli_mj.make)")
         self.tilt_rad = self.robot.tilt_function(self.params)
         self.batch = mujoco.batch.Batch(self.model, n, nthread, True)
         self._varied = False
@@ -449,7 +458,9 @@ class Fleet:
         traj_tilt = np.empty((n, ticks + 1)) if "tilt" in kept else None
         active = everyone = np.arange(n)
         wall0, stepping = time.perf_counter(), 0.0
-        with np.errstate(invalid="ignore", over="ignore"):  # the frozen rows of runs that blew up
+        with np.errstate(invalid="ignore", over="ignore"), \
+                control_callback(self.native_constraint) if self.native_constraint is not None else nullcontext():
+            # (errstate: the frozen rows of runs that blew up)
             for k in range(ticks + 1):
                 rows = slice(None) if len(active) == n else active  # a view, not a copy, while all run
                 q, v = qpos[rows], qvel[rows]

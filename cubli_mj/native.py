@@ -89,7 +89,7 @@ def library(source: str) -> ctypes.CDLL:
     return ctypes.CDLL(str(target))
 
 
-def callback(source: str, name: str):
+def function(source: str, name: str):
     """The C function ``name`` of ``source`` with MuJoCo's callback signature ``void (const mjModel*, mjData*)``,
     as a ctypes function: ``mujoco.set_mjcb_control`` takes it as a native callback (no Python, no GIL), and
     Python calls it as ``f(model._address, data._address)``."""
@@ -97,3 +97,15 @@ def callback(source: str, name: str):
     fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
     fn.restype = None
     return fn
+
+
+class Callback:
+    """A C callback as the runners take it: ``cb(model, data)`` from Python (the single path's control callback
+    calls it at every dynamics evaluation), and ``cb.native``, the ctypes function MuJoCo's own threads call
+    directly when it is installed as the control callback (a fleet)."""
+
+    def __init__(self, native_function):
+        self.native = native_function
+
+    def __call__(self, model, data) -> None:
+        self.native(model._address, data._address)

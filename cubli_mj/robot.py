@@ -169,9 +169,14 @@ class RobotSpec(abc.ABC):
         """The tilt [rad] of a qpos of the model ``params`` builds (a variant may have its own layout)."""
         return self.tilt_rad
 
+    def labels(self, params: Params) -> tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]] | None:
+        """The (qpos, qvel, ctrl) layout labels of the model ``params`` builds (a variant may have its own), or
+        None where there are none."""
+        return self.qpos_labels, self.qvel_labels, self.ctrl_labels
+
     def labels_fit(self, params: Params) -> bool:
-        """Whether the layout labels describe the model ``params`` builds."""
-        return True
+        """Whether the model ``params`` builds has layout labels (:meth:`labels`)."""
+        return self.labels(params) is not None
 
     def make_simulation(self, params: Params, controller, estimator: str = "none", seed: int = 0,
                         model=None) -> Simulation:
@@ -226,9 +231,10 @@ class RobotSpec(abc.ABC):
     def wheel_rates(self, params: Params):
         """The qvel indices of the wheels' rates relative to the body, or None when they are not states."""
         labels = ("omega_1", "omega_2", "omega_3")
-        if not (self.labels_fit(params) and set(labels) <= set(self.qvel_labels)):
+        layout = self.labels(params)
+        if layout is None or not set(labels) <= set(layout[1]):
             return None
-        return [self.qvel_labels.index(label) for label in labels]
+        return [layout[1].index(label) for label in labels]
 
     def body_quaternion(self, qpos) -> np.ndarray:
         """The balancing body's attitude (body -> world, [w, x, y, z]) in a qpos of this robot."""

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -190,10 +189,10 @@ class Run:
             arrays["tilt_deg"] = np.degrees([self._tilt_rad(q) for q in traj.qpos])
             arrays["joint_names"] = np.array(traj.joint_names)
             arrays["actuator_names"] = np.array(traj.actuator_names)
-            if self.robot.labels_fit(self.params):
-                arrays.update(qpos_labels=np.array(self.robot.qpos_labels),
-                              qvel_labels=np.array(self.robot.qvel_labels),
-                              ctrl_labels=np.array(self.robot.ctrl_labels))
+            layout = self.robot.labels(self.params)
+            if layout is not None:
+                arrays.update(qpos_labels=np.array(layout[0]), qvel_labels=np.array(layout[1]),
+                              ctrl_labels=np.array(layout[2]))
             self._series = arrays
         return self._series
 
@@ -203,25 +202,27 @@ class Run:
             raise KeyError(f"{name!r}: a run records {', '.join(series)}")
         return series[name]
 
-    def _column(self, what: str, labels: Sequence[str], label: str) -> np.ndarray:
-        if not self.robot.labels_fit(self.params):
+    def _column(self, what: str, label: str) -> np.ndarray:
+        layout = self.robot.labels(self.params)
+        if layout is None:
             raise KeyError(f"the layout labels of the {self.robot.name} do not describe this model "
                            f"({self.params.model.variant!r} variant); use run[{what!r}] and run['joint_names']")
+        labels = layout[("qpos", "qvel", "ctrl").index(what)]
         if label not in labels:
             raise KeyError(f"{label!r}: the {self.robot.name}'s {what} entries are {', '.join(labels)}")
         return self[what][:, list(labels).index(label)]
 
     def qpos(self, label: str) -> np.ndarray:
         """One qpos entry over time by its layout label, e.g. ``run.qpos("theta_1")`` [rad]."""
-        return self._column("qpos", self.robot.qpos_labels, label)
+        return self._column("qpos", label)
 
     def qvel(self, label: str) -> np.ndarray:
         """One qvel entry over time by its layout label, e.g. ``run.qvel("omega_1")`` [rad/s]."""
-        return self._column("qvel", self.robot.qvel_labels, label)
+        return self._column("qvel", label)
 
     def ctrl(self, label: str) -> np.ndarray:
         """One applied motor torque over time by its layout label, e.g. ``run.ctrl("tau_1")`` [N m]."""
-        return self._column("ctrl", self.robot.ctrl_labels, label)
+        return self._column("ctrl", label)
 
     def panels(self, series=None) -> dict:
         """The plot panels of the logs: ``{panel title: {line name: (N,) array}}``: the robot's (or those of

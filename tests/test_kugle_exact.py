@@ -72,10 +72,9 @@ def test_body_and_wheels_locked_are_the_thesis_body(drivetrain):
 def test_the_c_constraint_equals_its_python_twin_and_holds(lumped, native):
     params, plant, model = lumped
     data = mujoco.MjData(model)
-    c_fn = lambda m, d: native(m._address, d._address)  # noqa: E731
     for x, tau, _ in states(plant, 20):
         qpos, qvel = exact.mujoco_state(plant, x)
-        a_c = constrained_qacc(model, data, c_fn, qpos, qvel, tau)
+        a_c = constrained_qacc(model, data, native, qpos, qvel, tau)
         a_py = constrained_qacc(model, data, exact.apply_constraint, qpos, qvel, tau)
         assert np.abs(a_c - a_py).max() < 1e-11 * np.abs(a_py).max()
         G, gdot_v = exact.constraint_rows(model, data)
@@ -104,7 +103,6 @@ def test_gdot_v_is_the_derivative_of_the_rows_along_the_motion(lumped):
 
 
 def test_accelerations_do_not_depend_on_the_assumed_split(native):
-    fn = lambda m, d: native(m._address, d._address)  # noqa: E731
     params, plant = load("model.drivetrain=true")
     base = exact.compile_xml(exact.to_xml(params))
     other = exact.compile_xml(exact.to_xml(params, transverse_fraction=1.3, rotor_mass=0.2))
@@ -112,21 +110,20 @@ def test_accelerations_do_not_depend_on_the_assumed_split(native):
     d1, d2 = mujoco.MjData(base), mujoco.MjData(other)
     for x, tau, _ in states(plant, 20, seed=11):
         qpos, qvel = exact.mujoco_state(plant, x, rotors=True)
-        a1 = constrained_qacc(base, d1, fn, qpos, qvel, tau)
-        a2 = constrained_qacc(other, d2, fn, qpos, qvel, tau)
+        a1 = constrained_qacc(base, d1, native, qpos, qvel, tau)
+        a2 = constrained_qacc(other, d2, native, qpos, qvel, tau)
         assert np.abs(a1 - a2).max() < 1e-10 * np.abs(a1).max()
 
 
 def test_without_wheel_inertia_it_is_the_thesis_model(native):
     """The thesis's model is exact when the wheels have no spin inertia: the difference vanishes with J_w, linearly
     (at J_w = 1e-10 kg m^2, 3e-8 of J_w = 3.19e-3, it is below 1e-8 relative; measured 8e-9)."""
-    fn = lambda m, d: native(m._address, d._address)  # noqa: E731
     params, plant = load("wheels.inertia=1e-10", "motor.rotor_inertia=0", "motor.gear_inertia=0")
     model = exact.compile_xml(exact.to_xml(params))
     data = mujoco.MjData(model)
     analytic = KugleAnalytic(plant)
     for x, tau, _ in states(plant, 30, seed=13):
-        qacc = constrained_qacc(model, data, fn, *exact.mujoco_state(plant, x), tau)
+        qacc = constrained_qacc(model, data, native, *exact.mujoco_state(plant, x), tau)
         a = exact.thesis_accelerations(data.qpos, data.qvel, qacc)
         b = analytic.accelerations(x, tau)
         assert np.abs(a - b).max() < 1e-8 * np.abs(b).max()
@@ -141,7 +138,7 @@ def test_energy_is_conserved_at_zero_torque_over_10_s(lumped, native):
     data.qpos[:], data.qvel[:] = exact.mujoco_state(plant, x)
     E0 = exact.energy(model, data)
     worst = 0.0
-    mujoco.set_mjcb_control(native)
+    mujoco.set_mjcb_control(native.native)
     try:
         for _ in range(10):
             mujoco.mj_step(model, data, 1000)

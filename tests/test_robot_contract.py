@@ -14,7 +14,8 @@ from cubli_mj.robots import ROBOTS, get_robot
 
 PAIRS = [(robot, controller) for robot in ROBOTS for controller in get_robot(robot).controllers]
 #: the Kugle's second MuJoCo model, checked as far as its layout allows
-VARIANTS = [("kugle", ("model.variant=rollers",))]
+VARIANTS = [("kugle", ("model.variant=rollers",)), ("kugle", ("model.variant=exact",)),
+            ("kugle", ("model.variant=exact", "model.drivetrain=true"))]
 
 
 def test_every_robot_has_a_controller_and_a_title():
@@ -31,8 +32,9 @@ def test_model_compiles_and_labels_fit(robot, overrides):
     assert [m.actuator(a).name for a in range(m.nu)] == ["motor_1", "motor_2", "motor_3"]
     joints = [m.joint(j).name for j in range(m.njnt)]
     assert {"wheel_1", "wheel_2", "wheel_3"} <= set(joints) or robot == "kugle"
-    fits = (len(spec.qpos_labels), len(spec.qvel_labels), len(spec.ctrl_labels)) == (m.nq, m.nv, m.nu)
-    assert fits == spec.labels_fit(sim.params)  # the spec knows when its labels describe the model
+    layout = spec.labels(sim.params)  # the spec knows the labels of each model it builds, or that it has none
+    assert layout is None or tuple(map(len, layout)) == (m.nq, m.nv, m.nu)
+    assert layout is not None or (robot, tuple(overrides)) == ("kugle", ("model.variant=rollers",))
 
 
 @pytest.mark.parametrize("robot, overrides, controller",

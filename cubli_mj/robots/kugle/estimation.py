@@ -39,11 +39,15 @@ def tilt_quaternion(up_body, heading: float) -> np.ndarray:
 class KugleEstimator:
     """``qekf`` or ``qekf+vekf`` (see the module docstring) as the simulation's estimator."""
 
-    def __init__(self, name: str, plant, dt: float, calibration_samples: int, counts_per_rev: float):
+    def __init__(self, name: str, plant, dt: float, calibration_samples: int, counts_per_rev: float,
+                 body_quaternion, to_model_state):
+        """``body_quaternion(qpos)``: the body's attitude in the model's qpos; ``to_model_state(x)``: the model's
+        (qpos, qvel) of a thesis state (5.97), the estimate handed to the controllers."""
         from cubli_mj.controllers.kugle.qekf import QEKF
         from cubli_mj.controllers.kugle.vekf import VEKF
 
         self.name, self.plant, self.dt = name, plant, float(dt)
+        self.body_quaternion, self.to_model_state = body_quaternion, to_model_state
         self.calibration_samples = int(calibration_samples)
         self.counts_per_rev = float(counts_per_rev)  # the encoders' (the VEKF's model has plant.n_ticks)
         self.qekf = QEKF(dt=self.dt)
@@ -51,12 +55,11 @@ class KugleEstimator:
 
     def reset(self, held_reading, qpos0) -> None:
         from cubli_mj.controllers.kugle.qekf import heading
-        from cubli_mj.robots.kugle.conventions import body_quaternion
 
         readings = [held_reading() for _ in range(self.calibration_samples)]
         gyro = np.mean([r.gyro for r in readings], axis=0)
         accel = np.mean([r.accel for r in readings], axis=0)
-        q0 = tilt_quaternion(accel, heading(np.array(body_quaternion(qpos0))))
+        q0 = tilt_quaternion(accel, heading(np.array(self.body_quaternion(qpos0))))
         self.qekf.reset(q0=q0, bias0=gyro)
         if self.vekf is not None:
             self.vekf.reset(position=np.asarray(qpos0[:2], float),
@@ -68,8 +71,6 @@ class KugleEstimator:
         return np.rint(np.asarray(wheel_angles, float) * (self.counts_per_rev / (2.0 * math.pi)))
 
     def __call__(self, t, reading, applied_torque):
-        from cubli_mj.robots.kugle.builder import mujoco_state
-
         self.qekf.update(reading.gyro, reading.accel)
         q, dq = self.qekf.q, self.qekf.dq
         if self.vekf is not None:
@@ -78,5 +79,5 @@ class KugleEstimator:
         else:
             position, velocity = np.zeros(2), np.zeros(2)
         x = np.concatenate([position, q, velocity, dq])
-        qpos, qvel = mujoco_state(self.plant, x)
+        qpos, qvel = self.to_model_state(x)
         return qpos.tolist(), qvel.tolist()

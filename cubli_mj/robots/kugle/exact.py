@@ -235,11 +235,12 @@ def is_exact(model) -> bool:
 
 
 def native_constraint():
-    """The compiled constraint callback (``exact_constraint.c``), or None where no C compiler is available."""
+    """The compiled constraint (``exact_constraint.c``) as a :class:`cubli_mj.native.Callback`, or None where no C
+    compiler is available."""
     from cubli_mj import native
 
     try:
-        return native.callback(C_SOURCE, "kugle_exact_constraint")
+        return native.Callback(native.function(C_SOURCE, "kugle_exact_constraint"))
     except native.NativeUnavailable as e:
         _warn_python_fallback(str(e))
         return None
@@ -303,11 +304,9 @@ def apply_constraint(model, data) -> None:
 
 def constraint_callback(model):
     """``(m, d) -> None`` enforcing the constraint, for :class:`cubli_mj.simulation.Simulation` (called at every
-    dynamics evaluation, after the controller): the C function where it compiles, else :func:`apply_constraint`."""
-    fn = native_constraint()
-    if fn is None:
-        return apply_constraint
-    return lambda m, d: fn(m._address, d._address)
+    dynamics evaluation, after the controller): the C function where it compiles (with ``.native`` for a fleet),
+    else :func:`apply_constraint`."""
+    return native_constraint() or apply_constraint
 
 
 def residual(model, data) -> np.ndarray:
@@ -330,6 +329,17 @@ def thesis_state_entries(qpos, qvel) -> list:
 
 def thesis_state(qpos, qvel) -> np.ndarray:
     return np.array(thesis_state_entries(np.asarray(qpos, dtype=float), np.asarray(qvel, dtype=float)))
+
+
+def labels(params: Params) -> tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]:
+    """The (qpos, qvel, ctrl) layout labels (module docstring)."""
+    rotors = drivetrain(params)
+    qpos = ("x", "y", "q_w", "q_x", "q_y", "q_z", "theta_1", "theta_2", "theta_3")
+    qvel = ("vx", "vy", "omega_x", "omega_y", "omega_z", "omega_1", "omega_2", "omega_3")
+    if rotors:
+        qpos += ("phi_1", "phi_2", "phi_3")
+        qvel += ("omega_r1", "omega_r2", "omega_r3")
+    return qpos, qvel, ("tau_1", "tau_2", "tau_3")
 
 
 def body_quaternion(qpos) -> tuple:

@@ -35,9 +35,12 @@ class Variant:
     body_quaternion: Callable  # (qpos) -> the body's attitude in the world
     tilt_rad: Callable  # (qpos) -> the body's tilt [rad]
     rest_state: Callable  # (params, q_body) -> (qpos, qvel) at rest with the body at attitude q_body
-    #: whether the variant has the sensor models (the estimators run on it) and the layout of the labels
+    #: (params, x) -> (qpos, qvel) of a thesis state (5.97), for the estimators' output; None: no estimators
+    from_thesis_state: Callable | None
+    #: whether the variant has the sensor models (the estimators run on it)
     sensors: bool
-    labels_fit: bool
+    #: (params) -> its (qpos, qvel, ctrl) layout labels, or None where they are not given (rollers)
+    labels: Callable
     #: (model) -> the (m, d) callback that enforces the model's constraints at every dynamics evaluation, or None
     constraint: Callable | None = None
 
@@ -48,19 +51,28 @@ def _thesis_rest_state(params: Params, q_body):
     return builder.mujoco_state(KuglePlant.from_params(params), KugleAnalytic.state(q=q_body))
 
 
+def _thesis_from_thesis_state(params: Params, x):
+    return builder.mujoco_state(KuglePlant.from_params(params), x)
+
+
+def _exact_from_thesis_state(params: Params, x):
+    return exact.mujoco_state(KuglePlant.from_params(params), x, rotors=exact.drivetrain(params))
+
+
 def _rollers_rest_state(params: Params, q_body):
     return rollers.initial_state(params, rollers.compile_rollers_model(params), q_body)
 
 
 VARIANTS = {
     "exact": Variant(exact.to_xml, exact.compile_xml, exact.thesis_state_entries, exact.body_quaternion,
-                     exact.body_tilt, exact.rest_state, sensors=True, labels_fit=False,
+                     exact.body_tilt, exact.rest_state, _exact_from_thesis_state, sensors=True, labels=exact.labels,
                      constraint=exact.constraint_callback),
     "thesis": Variant(builder.to_xml, builder.model_from_xml, conventions.thesis_state_entries,
-                      conventions.body_quaternion, conventions.body_tilt, _thesis_rest_state, sensors=True,
-                      labels_fit=True),
+                      conventions.body_quaternion, conventions.body_tilt, _thesis_rest_state,
+                      _thesis_from_thesis_state, sensors=True,
+                      labels=lambda params: (conventions.QPOS_LABELS, conventions.QVEL_LABELS, conventions.CTRL_LABELS)),
     "rollers": Variant(rollers.to_xml, None, rollers.thesis_state_entries, rollers.body_quaternion,
-                       rollers.body_tilt, _rollers_rest_state, sensors=False, labels_fit=False),
+                       rollers.body_tilt, _rollers_rest_state, None, sensors=False, labels=lambda params: None),
 }
 
 
@@ -116,8 +128,8 @@ class KugleSpec(RobotSpec):
         make = variant(params).constraint
         return make(model) if make is not None else None
 
-    def labels_fit(self, params: Params) -> bool:
-        return variant(params).labels_fit
+    def labels(self, params: Params):
+        return variant(params).labels(params)
 
     def make_controller(self, name: str, params: Params):
         return OnThesisState(super().make_controller(name, params), variant(params).thesis_state)
@@ -129,22 +141,34 @@ class KugleSpec(RobotSpec):
         a = math.radians(tilt_deg)
         return variant(params).rest_state(params, quaternion_from_euler(a, -a, a))
 
+    # The variants' qpos have different lengths (thesis 11; exact 9, with the drivetrain 12; rollers 50), so a
+    # qpos alone tells which layout it is in: what the shared machinery calls without the parameters.
+
+    @staticmethod
+    def _is_exact(qpos) -> bool:
+        return len(qpos) in (9, 12)
+
     def tilt_rad(self, qpos) -> float:
-        """The thesis variant's tilt (:meth:`tilt_function` gives each variant's)."""
-        return conventions.body_tilt(qpos)
+        """The body's tilt in a thesis or exact qpos (:meth:`tilt_function` gives each variant's)."""
+        return exact.body_tilt(qpos) if self._is_exact(qpos) else conventions.body_tilt(qpos)
 
     def body_quaternion(self, qpos) -> np.ndarray:
-        return np.array(conventions.body_quaternion(qpos))
+        return np.array(exact.body_quaternion(qpos) if self._is_exact(qpos) else conventions.body_quaternion(qpos))
 
     def turn_about_vertical(self, qpos, turn) -> np.ndarray:
-        """The thesis variant turned about the vertical: the ball's orientation qk (qpos[3:7]) turns, and with it
-        the body's attitude qk o qr (the ball's centre stays where it is)."""
+        """A thesis or exact start turned about the vertical: the exact model's body attitude (qpos[2:6]) turns;
+        the thesis model's ball orientation qk (qpos[3:7]) turns, and with it the body's attitude qk o qr (the
+        ball's centre stays where it is)."""
         from cubli_mj import quaternion as quat
 
-        if len(qpos) != len(self.qpos_labels):
-            raise ParamError("model.variant = 'rollers': a start turned about the vertical is given for 'thesis' only")
         out = np.array(qpos, dtype=float)
-        out[3:7] = quat.multiply(turn, out[3:7])
+        if self._is_exact(qpos):
+            out[2:6] = quat.multiply(turn, out[2:6])
+        elif len(qpos) == len(conventions.QPOS_LABELS):
+            out[3:7] = quat.multiply(turn, out[3:7])
+        else:
+            raise ParamError("model.variant = 'rollers': a start turned about the vertical is given for 'exact' and "
+                             "'thesis' only")
         return out
 
     def sensor_specs(self, params: Params):
@@ -161,8 +185,10 @@ class KugleSpec(RobotSpec):
             raise ParamError(f"sensors.wheel_measures = {params.sensors.wheel_measures!r}: the VEKF reads encoder "
                              "angles ('angle')")
         dt = 1.0 / params.controller.rate_hz
+        v = variant(params)
         return KugleEstimator(name, KuglePlant.from_params(params), dt,
-                              max(1, round(params.estimator.calibration_s / dt)), params.sensors.wheel_resolution)
+                              max(1, round(params.estimator.calibration_s / dt)), params.sensors.wheel_resolution,
+                              v.body_quaternion, lambda x: v.from_thesis_state(params, x))
 
     def summary_details(self, params: Params, trajectory) -> dict:
         from cubli_mj.controllers.kugle.smc import euler_from_quaternion
