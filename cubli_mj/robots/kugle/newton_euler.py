@@ -82,8 +82,9 @@ The maximal-coordinate equations are d'Alembert's principle on the admissible ve
 constraint is handled as the nonholonomic constraint it is, and each element's kinetic energy is its full
 1/2 J_a (a_i . w_B + r_e thetad_i)^2 (plus its transverse and translational energy), not the relative
 1/2 J_w thetad_i^2 of (5.37). With the elements' axial inertias zero (J_ow = J_m = J_g = 0) nothing depends
-on the wheel rates and the two models agree exactly; otherwise they differ by the cross term sum_i sum_e J_a r_e thetad_i (a_i . w_B)
-(present at rest) and by the thesis's substitution of thetad into the Lagrangian (a velocity-product force).
+on the wheel rates and the two models agree exactly; otherwise they differ by the cross term
+sum_i sum_e J_a r_e thetad_i (a_i . w_B) (present at rest) and by the thesis's substitution of thetad into the
+Lagrangian (a velocity-product force).
 """
 
 from __future__ import annotations
