@@ -71,6 +71,22 @@ class MotorLimits:
             out[k] = limit if t > limit else (-limit if t < -limit else t)
 
 
+#: rows of a trajectory chunk handed to a run's sink (8192 rows of the Cubli: about 1.5 MB)
+CHUNK_ROWS = 8192
+
+
+@contextlib.contextmanager
+def _warnings_to(hook: Callable[[str], None]):
+    """MuJoCo's warnings (``mju_warning``: the first of each kind per run, e.g. the automatic reset after a huge
+    acceleration) go to ``hook`` for the block instead of stdout and MUJOCO_LOG.TXT."""
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(hook)
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
 @contextlib.contextmanager
 def control_callback(callback: Callable):
     """Install ``callback`` as MuJoCo's control callback for the duration of the block."""
@@ -137,6 +153,7 @@ class Simulation:
         self.controller = controller
         self.limits = limits
         self.control_period = 1.0 / control_rate_hz
+        self.record_rate_hz = record_rate_hz
         self.record_every = max(1, round(1.0 / (record_rate_hz * model.opt.timestep)))
         self.tilt_rad = tilt_rad
         self.divergence_tilt_rad = divergence_tilt_rad
@@ -214,78 +231,128 @@ class Simulation:
         for k, u in enumerate(self._limited):
             ctrl[k] = u
 
-    def run(self, duration: float, progress: bool = False) -> Trajectory:
-        m, d = self.model, self.data
-        steps = int(round(duration / m.opt.timestep))
+    def plan(self, duration: float) -> tuple[int, int]:
+        """(physics steps, trajectory samples) of a run of ``duration`` [s], checked before anything runs:
+        ParamError when it is shorter than one step or the record rate leaves fewer than two samples in it."""
+        dt = self.model.opt.timestep
+        steps = int(round(duration / dt)) if math.isfinite(duration) else 0
         if steps < 1:
-            raise ParamError(f"duration {duration:g} s is shorter than one physics step ({m.opt.timestep:g} s)")
-        n_rec = steps // self.record_every + 1
-        t_rec = np.empty(n_rec)
-        qpos_rec = np.empty((n_rec, m.nq))
-        qvel_rec = np.empty((n_rec, m.nv))
-        ctrl_rec = np.empty((n_rec, m.nu))
-        req_rec = np.empty((n_rec, m.nu))
-        speed_rec = np.empty((n_rec, m.nu))
+            raise ParamError(f"duration {duration:g} s is shorter than one physics step ({dt:g} s)")
+        if self.record_every > steps:
+            raise ParamError(f"simulation.record_rate_hz = {self.record_rate_hz:g}: one sample every "
+                             f"{self.record_every * dt:g} s leaves only the start of a {duration:g} s run; needs "
+                             f">= {1.0 / (steps * dt):g} Hz (1/duration)")
+        return steps, steps // self.record_every + 1
+
+    def run(self, duration: float, progress: bool = False, sink: Callable[[Trajectory], None] | None = None,
+            chunk_rows: int = CHUNK_ROWS) -> Trajectory:
+        """Simulate ``duration`` seconds from the current state and record it at ``record_rate_hz``.
+
+        The run stops early when the robot diverges (tilt beyond the limit, a non-finite state) or at MuJoCo's
+        first warning (its automatic reset after a huge value among them): the trajectory then ends with the
+        last state before the step that raised it, and ``divergence_reason`` names the warning and that time.
+        Time only moves forward in a trajectory.
+
+        Without ``sink`` the returned :class:`Trajectory` holds every sample. With ``sink``, samples are handed
+        to ``sink`` as Trajectory chunks of at most ``chunk_rows`` rows as the run goes (views of reused buffers:
+        copy or write them out before returning), so memory stays flat however long the run; the returned
+        Trajectory then holds the last chunk only, with the run's divergence, warnings and wall time.
+
+        SIGINT (KeyboardInterrupt) and SIGTERM, if the program raises it as a KeyboardInterrupt, propagate with
+        the simulated time as ``exc.sim_time``."""
+        m, d = self.model, self.data
+        steps, n_rec = self.plan(duration)
+        rows = n_rec if sink is None else max(1, min(n_rec, chunk_rows))
+        t_rec = np.empty(rows)
+        qpos_rec = np.empty((rows, m.nq))
+        qvel_rec = np.empty((rows, m.nv))
+        ctrl_rec = np.empty((rows, m.nu))
+        req_rec = np.empty((rows, m.nu))
+        speed_rec = np.empty((rows, m.nu))
         estimating = self.estimator is not None
-        est_qpos_rec = np.empty((n_rec, m.nq)) if estimating else None
-        est_qvel_rec = np.empty((n_rec, m.nv)) if estimating else None
+        est_qpos_rec = np.empty((rows, m.nq)) if estimating else None
+        est_qvel_rec = np.empty((rows, m.nv)) if estimating else None
+        joint_names = [m.joint(j).name for j in range(m.njnt)]
+        actuator_names = [m.actuator(a).name for a in range(m.nu)]
+
+        def chunk(n: int, copy: bool) -> Trajectory:
+            take = (lambda a: a[:n].copy()) if copy else (lambda a: a[:n])
+            return Trajectory(
+                t=take(t_rec), qpos=take(qpos_rec), qvel=take(qvel_rec), ctrl=take(ctrl_rec),
+                controller_ctrl=take(req_rec), wheel_speed=take(speed_rec), joint_names=joint_names,
+                actuator_names=actuator_names, diverged=False, divergence_reason="", wall_time_s=0.0,
+                estimated_qpos=take(est_qpos_rec) if estimating else None,
+                estimated_qvel=take(est_qvel_rec) if estimating else None)
+
         self.start()
         diverged, reason = False, ""
         bar = _ProgressBar(duration) if progress else None
+        messages: list[str] = []  # MuJoCo's warnings, through its user-warning hook, as they happen
         wall0 = time.perf_counter()
         rec = 0
-        with control_callback(self._callback):
-            for step in range(steps + 1):
-                recording = step % self.record_every == 0
-                if recording:
-                    t_rec[rec] = d.time
-                    qpos_rec[rec] = d.qpos
-                    qvel_rec[rec] = d.qvel
-                    speed_rec[rec] = d.actuator_velocity
-                    # until the step is taken, the row holds the input in force now (overwritten below)
-                    ctrl_rec[rec] = d.ctrl
-                    req_rec[rec] = self._requested
-                    if estimating:
-                        est_qpos_rec[rec], est_qvel_rec[rec] = self._estimate
-                    rec += 1
-                    qpos = d.qpos.tolist()
-                    # a NaN or inf anywhere makes the sum non-finite (cheaper than np.isfinite on small arrays)
-                    if not math.isfinite(sum(qpos) + sum(d.qvel.tolist())):
-                        diverged, reason = True, f"non-finite state at t = {d.time:.3f} s"
+        try:
+            with control_callback(self._callback), _warnings_to(messages.append):
+                for step in range(steps + 1):
+                    recording = step % self.record_every == 0
+                    if recording:
+                        if rec == rows:  # only with a sink: hand the full chunk over, reuse the buffers
+                            sink(chunk(rec, copy=False))
+                            rec = 0
+                        t_rec[rec] = d.time
+                        qpos_rec[rec] = d.qpos
+                        qvel_rec[rec] = d.qvel
+                        speed_rec[rec] = d.actuator_velocity
+                        # until the step is taken, the row holds the input in force now (overwritten below)
+                        ctrl_rec[rec] = d.ctrl
+                        req_rec[rec] = self._requested
+                        if estimating:
+                            est_qpos_rec[rec], est_qvel_rec[rec] = self._estimate
+                        rec += 1
+                        qpos = d.qpos.tolist()
+                        # a NaN or inf anywhere makes the sum non-finite (cheaper than np.isfinite on small arrays)
+                        if not math.isfinite(sum(qpos) + sum(d.qvel.tolist())):
+                            diverged, reason = True, f"non-finite state at t = {d.time:.3f} s"
+                            break
+                        tilt = self.tilt_rad(qpos)
+                        if tilt > self.divergence_tilt_rad:
+                            diverged = True
+                            reason = (f"tilt {math.degrees(tilt):.1f} deg exceeded the divergence limit at "
+                                      f"t = {d.time:.3f} s")
+                            break
+                        if bar is not None and rec % 500 == 0:
+                            bar.update(d.time)
+                    if step == steps:
                         break
-                    tilt = self.tilt_rad(qpos)
-                    if tilt > self.divergence_tilt_rad:
+                    self._step_start = True
+                    t_step = d.time
+                    mujoco.mj_step(m, d)
+                    if messages:  # the first warning ends the run before this step (a reset sets time back)
                         diverged = True
-                        reason = f"tilt {math.degrees(tilt):.1f} deg exceeded the divergence limit at t = {d.time:.3f} s"
+                        reason = (f"MuJoCo warning in the step from t = {t_step:.4f} s: {messages[0]} (the run "
+                                  "stops before that step)")
                         break
-                    if bar is not None and rec % 500 == 0:
-                        bar.update(d.time)
-                if step == steps:
-                    break
-                self._step_start = True
-                mujoco.mj_step(m, d)
-                if recording:  # the input held over the step that started at this row's time
-                    ctrl_rec[rec - 1] = d.ctrl
-                    req_rec[rec - 1] = self._requested
-                    if estimating:  # and the estimate it was computed from
-                        est_qpos_rec[rec - 1], est_qvel_rec[rec - 1] = self._estimate
+                    if recording:  # the input held over the step that started at this row's time
+                        ctrl_rec[rec - 1] = d.ctrl
+                        req_rec[rec - 1] = self._requested
+                        if estimating:  # and the estimate it was computed from
+                            est_qpos_rec[rec - 1], est_qvel_rec[rec - 1] = self._estimate
+        except KeyboardInterrupt as exc:  # SIGINT / SIGTERM: the time it came, for the command line's message
+            exc.sim_time = float(d.time)
+            raise
+        finally:
+            if bar is not None:
+                bar.close(d.time)
         wall = time.perf_counter() - wall0
-        if bar is not None:
-            bar.close(d.time)
         warnings = {
             mujoco.mjtWarning(i).name: int(d.warning[i].number) for i in range(len(d.warning)) if d.warning[i].number
         }
         if warnings and not diverged:
             diverged, reason = True, f"MuJoCo warnings {warnings}"
-        joint_names = [m.joint(j).name for j in range(m.njnt)]
-        actuator_names = [m.actuator(a).name for a in range(m.nu)]
-        return Trajectory(
-            t=t_rec[:rec].copy(), qpos=qpos_rec[:rec].copy(), qvel=qvel_rec[:rec].copy(), ctrl=ctrl_rec[:rec].copy(),
-            controller_ctrl=req_rec[:rec].copy(), wheel_speed=speed_rec[:rec].copy(), joint_names=joint_names, actuator_names=actuator_names,
-            diverged=diverged, divergence_reason=reason, wall_time_s=wall, warnings=warnings,
-            estimated_qpos=est_qpos_rec[:rec].copy() if estimating else None,
-            estimated_qvel=est_qvel_rec[:rec].copy() if estimating else None,
-        )
+        last = chunk(rec, copy=sink is None)
+        if sink is not None:
+            sink(last)
+        last.diverged, last.divergence_reason, last.wall_time_s, last.warnings = diverged, reason, wall, warnings
+        return last
 
     def start(self) -> None:
         """Begin a run from the current state: reset the controller (and the sensors and estimator, which
