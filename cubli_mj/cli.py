@@ -10,10 +10,11 @@ import argparse
 import json
 import math
 import os
+import signal
 import sys
 from pathlib import Path
 
-from cubli_mj.fileio import OutputError, OutputFolder, atomic_path, check_writable_folder
+from cubli_mj.fileio import OutputError, OutputFolder, atomic_path, check_writable_folder, show
 from cubli_mj.params import ParamError
 from cubli_mj.resources import model_file
 
@@ -246,7 +247,8 @@ def cmd_simulate(args) -> int:
     out = args.out if args.out is not None else Path("runs") / f"{sim.robot.name}-{sim.controller_name}"
     check_writable_folder(out)
     sim.initial_state(args.tilt)  # a bad --tilt fails before any directory is made
-    with OutputFolder(out) as folder:  # locked for the whole run: a second process on it is refused
+    _STATE["output"] = folder = OutputFolder(out)
+    with folder:  # locked for the whole run: a second process on it is refused
         run = sim.run(args.duration, tilt_deg=args.tilt, seed=args.seed, disturbances=disturbances, progress=True)
         written = run.save(folder, rerun=not args.no_rerun, plot=not args.no_plot)
     _print_summary(run.summary, out, written)
@@ -362,7 +364,8 @@ def cmd_experiment(args) -> int:
     experiments.get_experiment(args.name)  # a bad name fails before any directory is made
     out = args.out if args.out is not None else Path("runs") / "experiments" / args.name
     check_writable_folder(out)
-    with OutputFolder(out) as folder:
+    _STATE["output"] = folder = OutputFolder(out)
+    with folder:
         summary, written = experiments.run_experiment(args.name, folder)
     print(experiments.format_summary(summary))
     print(f"  written  {out}/: {', '.join(written)}")
@@ -406,22 +409,80 @@ COMMANDS = {"simulate": cmd_simulate, "build": cmd_build, "linearize": cmd_linea
             "sweep": cmd_sweep, "view": cmd_view}
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where SIGINT raises KeyboardInterrupt, so that both stop a run the same way."""
+
+    signum = signal.SIGTERM
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated()
+
+
+def _exit_quietly(signum, frame):
+    os._exit(128 + signum)
+
+
+def _shut_down_rerun() -> None:
+    """rerun's own exit handler, run here where an interrupt is handled rather than in the interpreter's exit."""
+    rerun = sys.modules.get("rerun")
+    if rerun is not None:
+        rerun.rerun_shutdown()
+        rerun.unregister_shutdown()
+
+
+def _interrupted(exc: KeyboardInterrupt) -> int:
+    """The one line of an interrupted command and its exit status, 128 + the signal (130 SIGINT, 143 SIGTERM).
+    An interrupted run writes nothing: its output folder keeps the previous run's files, as they were."""
+    signum = getattr(exc, "signum", signal.SIGINT)
+    when = getattr(exc, "sim_time", None)
+    at = f" at t = {when:.3f} s of the simulation" if when is not None else ""
+    output = _STATE.get("output")
+    if output is not None and output.committed:
+        what = f"; the run's files were written into {show(output.path)} before the signal was handled"
+    elif output is not None:
+        what = f"; nothing of this run was written ({show(output.path)} keeps its previous files)"
+    else:
+        what = ""
+    sys.stderr.write(f"cubli-mj: interrupted by {signal.Signals(signum).name}{at}{what}\n")
+    return 128 + signum
+
+
+#: what the running command has done with its output folder, for the message of an interrupt
+_STATE: dict = {}
+
+
 def main(argv=None) -> int:
-    args = _build_parser().parse_args(argv)
+    """The command line; ``argv`` None (the installed ``cubli-mj``) also takes over SIGINT and SIGTERM for the
+    process: either stops the command cleanly with 130 / 143 and one line, at any moment."""
+    program = argv is None
+    if program:
+        signal.signal(signal.SIGTERM, _raise_terminated)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    _STATE.clear()
     try:
-        return COMMANDS[args.command](args)
-    except (ParamError, OutputError) as exc:
-        sys.stderr.write(f"cubli-mj: error: {exc}\n")
-        return EXIT_BAD_INPUT
-    except BrokenPipeError:  # the output was piped into something that stopped reading (| head)
-        sys.stdout = open(os.devnull, "w")
-        return EXIT_OK
-    except OSError as exc:  # e.g. the disk filled up while writing the artefacts
-        sys.stderr.write(f"cubli-mj: error: could not write the output: {exc.strerror or exc}\n")
-        return EXIT_FAILED
-    except KeyboardInterrupt:
-        sys.stderr.write("cubli-mj: interrupted\n")
-        return 130
+        try:
+            args = _build_parser().parse_args(argv)
+            code = COMMANDS[args.command](args)
+        except (ParamError, OutputError) as exc:
+            sys.stderr.write(f"cubli-mj: error: {exc}\n")
+            code = EXIT_BAD_INPUT
+        except BrokenPipeError:  # the output was piped into something that stopped reading (| head)
+            sys.stdout = open(os.devnull, "w")
+            code = EXIT_OK
+        except OSError as exc:  # a file that cannot be read or written (the disk filled up, permissions)
+            name = f" {show(exc.filename)}:" if exc.filename else ""
+            sys.stderr.write(f"cubli-mj: error:{name} {exc.strerror or exc}\n")
+            code = EXIT_BAD_INPUT
+        if program:
+            _shut_down_rerun()
+    except KeyboardInterrupt as exc:
+        code = _interrupted(exc)
+    finally:
+        if program:  # from here to the process's end (the interpreter's exit handlers) a signal ends it quietly
+            signal.signal(signal.SIGINT, _exit_quietly)
+            signal.signal(signal.SIGTERM, _exit_quietly)
+    return code
 
 
 if __name__ == "__main__":

@@ -102,6 +102,24 @@ def _write_manifest(folder: Path, names: Sequence[str]) -> None:
         tmp.write_text(json.dumps({"written_by": "cubli-mj", "files": sorted(set(names))}, indent=1) + "\n")
 
 
+@contextlib.contextmanager
+def _signals_held():
+    """SIGINT and SIGTERM held back for the block (delivered when it ends), on the main thread where possible:
+    the swap of a run's files is never cut short by them."""
+    import signal
+    import threading
+
+    held = {signal.SIGINT, signal.SIGTERM}
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
 def _command_line() -> str:
     return " ".join(shlex.quote(a) for a in [Path(sys.argv[0]).name, *sys.argv[1:]]) if sys.argv else "?"
 
@@ -195,7 +213,10 @@ class OutputFolder:
         of the previous runs that this run does not rewrite (those the manifest lists; nothing else) are
         removed, then the new ``summary.json`` is renamed in. A kill in the middle leaves no summary (nothing
         vouches for a mixed set) and a manifest listing both runs' files, which the next run cleans up."""
-        names = list(names)
+        with _signals_held():
+            self._swap(list(names))
+
+    def _swap(self, names: list[str]) -> None:
         for name in names:
             if not self.stage(name).is_file():
                 raise FileNotFoundError(f"{name} was not staged in {self.staging}")
