@@ -16,6 +16,7 @@ from cubli_mj.robots.kugle import builder
 from cubli_mj.robots.kugle.analytic import KugleAnalytic
 from cubli_mj.robots.kugle.crosscheck import random_states
 from cubli_mj.robots.kugle.plant import KuglePlant
+from cubli_mj.robots.kugle.robot import variant
 
 CONTROLLERS = ("smc", "lqr", "velocity-lqr")
 TIMES = (0.0, 0.005, 1.7, 3.2)
@@ -23,7 +24,7 @@ TIMES = (0.0, 0.005, 1.7, 3.2)
 
 @pytest.fixture(scope="module")
 def params():
-    return cubli_mj.load_params("kugle")
+    return cubli_mj.load_params("kugle", overrides=["model.variant=thesis"])
 
 
 @pytest.fixture(scope="module")
@@ -64,24 +65,26 @@ def test_each_law_on_arrays_equals_it_on_floats(name, params, analytic):
     assert np.abs(together - scalar).max() <= 1e-12 * max(1.0, np.abs(scalar).max())
 
 
-@pytest.mark.parametrize("name", CONTROLLERS)
-def test_a_kugle_fleet_equals_the_same_runs_one_by_one(name, analytic):
+@pytest.mark.parametrize("name, model", [(c, m) for c in CONTROLLERS for m in ("thesis", "exact")])
+def test_a_kugle_fleet_equals_the_same_runs_one_by_one(name, model, analytic):
     """K = 5 runs over the robot's 5 s: the controller's start, half of it, the start turned 90 deg about the
     vertical, a start rolling at 0.3 m/s with the body turning, and a start at (16, -16, 16) deg that falls (the
     fleet keeps evaluating the law on its frozen state); the fleet's qpos at every control tick equals Sim.run's
-    to 1e-9, and the same run diverges."""
-    fleet = Fleet("kugle", 5, controller=name, nthread=2)
+    to 1e-9, and the same run diverges. On both MuJoCo models (the exact one's constraint runs in C on the
+    batch's threads)."""
+    overrides = [f"model.variant={model}"]
+    fleet = Fleet("kugle", 5, controller=name, nthread=2, overrides=overrides)
     assert isinstance(fleet.law, Elementwise)
     start = fleet.robot.start_tilt_deg(name)
     qpos, qvel = fleet.initial_states([start, 0.5 * start, start, 0.0, 16.0])
     qpos[2] = fleet.robot.turn_about_vertical(qpos[2], np.array([np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4)]))
     a = np.radians(0.5 * start)
     moving = analytic.state((0.2, -0.1), quaternion_from_euler(a, 0.0, 0.3), (0.3, 0.1), (0.0, 0.2, 0.5))
-    qpos[3], qvel[3] = builder.mujoco_state(analytic.plant, moving)
+    qpos[3], qvel[3] = variant(fleet.params).from_thesis_state(fleet.params, moving)
     result = fleet.run(5.0, states=(qpos, qvel), record=True)
     assert result.diverged.tolist() == [False, False, False, False, True]
     for k in range(5):
-        single = cubli_mj.make("kugle", controller=name).run(5.0, state=(qpos[k], qvel[k]))
+        single = cubli_mj.make("kugle", controller=name, overrides=overrides).run(5.0, state=(qpos[k], qvel[k]))
         assert single.summary["diverged"] == result.diverged[k]
         at_ticks = single["qpos"][::fleet.steps_per_tick]
         assert np.abs(result.trajectory_qpos[k, :len(at_ticks)] - at_ticks).max() < 1e-9

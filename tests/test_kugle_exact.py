@@ -12,7 +12,8 @@ from cubli_mj.robots.kugle.analytic import KugleAnalytic
 
 
 def load(*overrides):
-    params = kugle_plant.load(overrides=["model.variant=exact", *overrides])
+    """The exact model's parameters, lumped wheels unless the overrides say otherwise."""
+    params = kugle_plant.load(overrides=["model.variant=exact", "model.drivetrain=false", *overrides])
     return params, kugle_plant.KuglePlant.from_params(params)
 
 

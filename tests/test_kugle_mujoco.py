@@ -14,7 +14,7 @@ from cubli_mj.robots.kugle.conventions import body_quaternion
 @pytest.fixture(scope="module")
 def run():
     robot = get_robot("kugle")
-    params = robot.load_params()
+    params = robot.load_params(overrides=["model.variant=thesis"])
     sim = robot.make_simulation(params, robot.make_controller("smc", params))
     sim.set_state(*robot.initial_state(params, 10.0, None))
     traj = sim.run(4.0)
@@ -50,7 +50,7 @@ def _run(controller, x0, seconds):
     from cubli_mj.robots.kugle.plant import KuglePlant
 
     robot = get_robot("kugle")
-    params = robot.load_params()
+    params = robot.load_params(overrides=["model.variant=thesis"])
     sim = robot.make_simulation(params, robot.make_controller(controller, params))
     sim.set_state(*builder.mujoco_state(KuglePlant.from_params(params), x0))
     return sim.run(seconds)
@@ -91,7 +91,7 @@ def test_velocity_lqr_follows_a_velocity_reference():
     from cubli_mj.robots.kugle.plant import KuglePlant
 
     robot = get_robot("kugle")
-    params = robot.load_params()
+    params = robot.load_params(overrides=["model.variant=thesis"])
     plant = KuglePlant.from_params(params)
     controller = OnThesisState(VelocityLQR(plant, velocity_reference=(0.2, 0.0), rate_hz=params.controller.rate_hz))
     sim = robot.make_simulation(params, controller)

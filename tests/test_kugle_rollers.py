@@ -24,7 +24,7 @@ from cubli_mj.robots.kugle.plant import KuglePlant, load
 
 @pytest.fixture(scope="module")
 def params():
-    return load()
+    return load(overrides=["model.variant=thesis"])
 
 
 @pytest.fixture(scope="module")

@@ -19,6 +19,7 @@ K5 (Ch. 13's 2x and 20 s).
 
 from __future__ import annotations
 
+import contextvars
 import functools
 import math
 from dataclasses import dataclass
@@ -36,11 +37,10 @@ from cubli_mj.controllers.kugle.smc import (
     quaternion_from_euler,
 )
 from cubli_mj.disturbances import Disturbances, Push
-from cubli_mj.robots.kugle import builder
 from cubli_mj.robots.kugle.analytic import KugleAnalytic
-from cubli_mj.robots.kugle.conventions import OnThesisState, body_quaternion
+from cubli_mj.robots.kugle.conventions import OnThesisState
 from cubli_mj.robots.kugle.plant import KuglePlant
-from cubli_mj.robots.kugle.robot import ROBOT
+from cubli_mj.robots.kugle.robot import ROBOT, variant
 
 SOURCE = "Jespersen"
 SINE = dict(amplitude=math.radians(3.0), frequency=0.5)    # §10.4 / §13.1
@@ -53,6 +53,35 @@ CHIRP_DURATION = 24.0   # s: past the thesis's 22.5 s loss of tracking
 DRIFT_DURATION = 6.0    # s, §10.6
 TRANSIENT = 2.0         # s: the start-up transient; tracking errors are measured after it
 DRIFT_FIT = (3.0, 6.0)  # s: window of the acceleration fit (steady from about 1.5 s)
+
+
+# --- the plant ---------------------------------------------------------------------------------------------------
+
+#: the MuJoCo model the experiments simulate: "thesis" (the thesis's model, its numbers and today's verdicts) or
+#: "exact" (the wheels' spin with the body's rotation, docs/errata.md K4); set for a whole experiment by
+#: :func:`on_plant`. The controllers are built from the same parameters either way (their model is the thesis's).
+PLANT_MODEL = contextvars.ContextVar("kugle_plant_model", default="thesis")
+
+
+def base_params(overrides=()):
+    """models/kugle.toml on the experiments' plant model (:data:`PLANT_MODEL`)."""
+    return ex.base_params("kugle", (f"model.variant={PLANT_MODEL.get()}", *overrides))
+
+
+def on_plant(model: str, experiment):
+    """``experiment`` (a function returning an Outcome) run with every plant built as the ``model`` variant."""
+    @functools.wraps(experiment)
+    def run():
+        token = PLANT_MODEL.set(model)
+        try:
+            return experiment()
+        finally:
+            PLANT_MODEL.reset(token)
+    return run
+
+
+def body_quaternion(qpos):
+    return ROBOT.body_quaternion(qpos)
 
 
 # --- the scenarios -------------------------------------------------------------------------------------------
@@ -82,8 +111,8 @@ class Logged:
     """:class:`OnThesisState` that also keeps the time and (for the SMC) the sliding variable S of every control
     sample (the runner calls it at the control rate)."""
 
-    def __init__(self, controller):
-        self.inner = OnThesisState(controller)
+    def __init__(self, controller, to_thesis_state):
+        self.inner = OnThesisState(controller, to_thesis_state)
         self.name, self.gains = self.inner.name, self.inner.gains
         self.t, self.S = [], []
 
@@ -100,14 +129,17 @@ class Logged:
         return tau
 
 
-def make_controller(name: str, nominal, reference) -> Logged:
+def make_controller(name: str, nominal, reference, plant_params) -> Logged:
     """The SMC ("smc": (10.1), (8.20); "smc-ff": the same with the reference acceleration fed forward, ours, not
-    the thesis's) or the balance LQR ("lqr": (P.33)) built from ``nominal`` parameters."""
+    the thesis's) or the balance LQR ("lqr": (P.33)) built from ``nominal`` parameters, fed from the model of
+    ``plant_params``."""
+    to_thesis_state = variant(plant_params).thesis_state
     if name in ("smc", "smc-ff"):
-        return Logged(SlidingModeController.from_params(nominal, reference=reference, feedforward=name == "smc-ff"))
+        return Logged(SlidingModeController.from_params(nominal, reference=reference, feedforward=name == "smc-ff"),
+                      to_thesis_state)
     if name == "lqr":
         return Logged(BalanceLQR(KuglePlant.from_params(nominal), reference=reference,
-                                 rate_hz=nominal.controller.rate_hz))
+                                 rate_hz=nominal.controller.rate_hz), to_thesis_state)
     raise ValueError(f"unknown Kugle controller {name!r} (smc, lqr)")
 
 
@@ -115,7 +147,7 @@ def start_state(plant_params, start_deg: float):
     """MuJoCo (qpos, qvel) at rest with (roll, pitch, yaw) = (a, -a, a) deg, ball at the origin (§10.3)."""
     a = math.radians(start_deg)
     x0 = KugleAnalytic.state(q=quaternion_from_euler(a, -a, a))
-    return builder.mujoco_state(KuglePlant.from_params(plant_params), x0)
+    return variant(plant_params).from_thesis_state(plant_params, x0)
 
 
 @dataclass
@@ -163,9 +195,9 @@ def _panels(reference, keep: dict):
 
 def run_scenario(label: str, controller: str, plant_params, nominal_params, reference, start_deg: float,
                  duration: float) -> ScenarioRun:
-    """The thesis MuJoCo model of ``plant_params`` at rest at (a, -a, a) deg under ``controller`` built from
+    """The MuJoCo model of ``plant_params`` at rest at (a, -a, a) deg under ``controller`` built from
     ``nominal_params`` tracking ``reference``, for ``duration`` seconds."""
-    ctrl = make_controller(controller, nominal_params, reference)
+    ctrl = make_controller(controller, nominal_params, reference, plant_params)
     keep = {}
     sim = ex.logged_run("kugle", label, duration, controller_object=ctrl, params=plant_params,
                       state=start_state(plant_params, start_deg), series=_panels(reference, keep))
@@ -180,16 +212,20 @@ PLANTS = {"nominal": lambda p: p, "changed": changed_plant, "com": measured_com,
 REFERENCES = {"zero": ConstantReference, "sine": sine_reference, "chirp": chirp_reference}
 
 
-@functools.lru_cache(maxsize=None)
 def scenario(controller: str, reference: str, start_deg: float, duration: float, plant: str = "nominal",
              model: str = "nominal") -> ScenarioRun:
     """A named scenario: ``controller`` (see :func:`make_controller`) built from the ``model`` parameters (a :data:`PLANTS`
-    name applied to models/kugle.toml) on the ``plant`` ones, tracking the :data:`REFERENCES` ``reference``
-    from (a, -a, a) deg at rest. Runs are deterministic, so each is computed once per process and shared by
-    the experiments and the tests that read it (do not modify the result)."""
-    base = ex.base_params("kugle")
+    name applied to models/kugle.toml) on the ``plant`` ones (as the :data:`PLANT_MODEL` variant), tracking the
+    :data:`REFERENCES` ``reference`` from (a, -a, a) deg at rest. Runs are deterministic, so each is computed once
+    per process and shared by the experiments and the tests that read it (do not modify the result)."""
+    return _scenario(controller, reference, start_deg, duration, plant, model, PLANT_MODEL.get())
+
+
+@functools.lru_cache(maxsize=None)
+def _scenario(controller, reference, start_deg, duration, plant, model, plant_model) -> ScenarioRun:
+    base = base_params()
     label = f"{controller} {reference} {plant} plant from {start_deg:g} deg" + (
-        f" ({model} model)" if model != "nominal" else "")
+        f" ({model} model)" if model != "nominal" else "") + ("" if plant_model == "thesis" else f", {plant_model}")
     return run_scenario(label, controller, PLANTS[plant](base), PLANTS[model](base), REFERENCES[reference](),
                         start_deg, duration)
 
@@ -524,7 +560,7 @@ def ch10_sine() -> ex.Outcome:
     chg = scenario("smc", "sine", 0.0, SINE_DURATION, "changed")
     ff = scenario("smc-ff", "sine", 0.0, SINE_DURATION)
     e_n, e_c, e_ff = roll_error(nom), roll_error(chg), roll_error(ff)
-    base = ex.base_params("kugle")
+    base = base_params()
     predicted, *_ = roll_sine_error_prediction(base, base, nom.gains, nom.reference)
     predicted_c, rho, a_n, a_p = roll_sine_error_prediction(base, changed_plant(base), chg.gains, chg.reference)
     late = nom.t >= TRANSIENT
@@ -641,7 +677,7 @@ def ch10_com_misalignment() -> ex.Outcome:
     aligned = scenario("smc", "zero", 0.0, DRIFT_DURATION)
     both = scenario("smc", "zero", 0.0, DRIFT_DURATION, "com", "com")
     plant_only = scenario("smc", "zero", 0.0, DRIFT_DURATION, "com")
-    base = ex.base_params("kugle")
+    base = base_params()
     com = measured_com(base)
     delta = offset_angles(com)
     acc = steady_acceleration(both)
@@ -869,7 +905,7 @@ def estimators_in_the_loop() -> ex.Outcome:
 
     def run(label, controller, estimator, start, disturbances=None):
         return ex.logged_run("kugle", label, ESTIMATION_DURATION, controller=controller, tilt_deg=start,
-                           estimator=estimator, disturbances=disturbances)
+                             estimator=estimator, disturbances=disturbances, params=base_params())
 
     smc = run("SMC on the QEKF", "smc", "qekf", ESTIMATION_START_DEG)
     vlqr = run("velocity LQR on the QEKF and VEKF", "velocity-lqr", "qekf+vekf", ESTIMATION_START_DEG)
@@ -1006,7 +1042,7 @@ def kugle_fleet(controller: str, n: int, plants, reference: str = "zero", nomina
     from cubli_mj.fleet import Fleet
     from cubli_mj.regions import NTHREAD
 
-    nominal = ex.base_params("kugle") if nominal is None else nominal
+    nominal = base_params() if nominal is None else nominal
     made = {name: PLANTS[name](nominal) for name in set(plants)}  # one parameter set (one model) per plant
     common = dict(params=nominal, plant_params=[made[p] for p in plants], nthread=NTHREAD)
     if reference == "zero":
@@ -1027,7 +1063,7 @@ def fleet_stabilizes(controller: str, starts, reference: str = "zero", duration:
     not diverged and at the end within 0.1 deg in roll and pitch (the zero reference: :func:`stabilizes`) or
     in pitch and yaw (the sine: ch13-changed-plant's test from (2, -2, 2)); one fleet."""
     duration = LIMIT_TESTS[reference] if duration is None else duration
-    nominal = ex.base_params("kugle")
+    nominal = base_params()
     fleet = kugle_fleet(controller, len(starts), [p for p, _ in starts], reference, nominal)
     states = [start_state(PLANTS[p](nominal), x) for p, x in starts]
     result = fleet.run(duration, states=(np.array([q for q, _ in states]), np.array([v for _, v in states])))
@@ -1102,7 +1138,7 @@ def ch13_start_limits() -> ex.Outcome:
                             "(10, -10, 10) start is at its edge even nominally (docs/errata.md K5)"),
     ]
     # the LQR on the changed plant at the edge, on the single path, for the log and the figure
-    base = ex.base_params("kugle")
+    base = base_params()
     edge = [run_scenario(f"lqr sine changed plant from {x:.2f} deg ({kind})", "lqr", changed_plant(base), base,
                          sine_reference(), x, SINE_DURATION)
             for x, kind in ((lq_c.lo, "largest stabilized"), (lq_c.hi, "smallest lost")) if x is not None]
@@ -1140,14 +1176,13 @@ def kugle_region(controller: str):
     grid."""
     from cubli_mj import regions
 
-    nominal = ex.base_params("kugle")
-    plant = KuglePlant.from_params(nominal)
+    nominal = base_params()
     tilts, directions = regions.grid(ROA_TILTS_DEG, ROA_DIRECTIONS_DEG)
     states = []
     for x, d in zip(tilts, directions):
         a = math.radians(x)
         q = regions.turned_attitude(quaternion_from_euler(a, -a, a), np.array([1.0, 0.0, 0.0, 0.0]), math.radians(d))
-        states.append(builder.mujoco_state(plant, KugleAnalytic.state(q=q)))
+        states.append(variant(nominal).from_thesis_state(nominal, KugleAnalytic.state(q=q)))
     start = (np.array([s[0] for s in states]), np.array([s[1] for s in states]))
     return regions.run_region(controller, "kugle", controller, tilts, directions, start, duration=ROA_DURATION_S,
                               params=nominal)
@@ -1183,7 +1218,8 @@ def region_of_attraction() -> ex.Outcome:
         if row is not None:
             logged.append(ex.logged_run("kugle", f"smc: {kind}, X = {smc.tilt_deg[row]:g} deg turned "
                                         f"{smc.direction_deg[row]:g} deg", ROA_DURATION_S, controller="smc",
-                                        state=(smc.start[0][row], smc.start[1][row])).logged)
+                                        state=(smc.start[0][row], smc.start[1][row]),
+                                        params=base_params()).logged)
     return ex.Outcome(claims, {"region-of-attraction": fig}, logged,
                       {"controllers": {c: r.summary() for c, r in found.items()},
                        "grid": {"tilts_deg": ROA_TILTS_DEG.tolist(), "directions_deg": ROA_DIRECTIONS_DEG.tolist(),

@@ -109,7 +109,12 @@ class KugleSpec(RobotSpec):
         return compile_xml(xml) if compile_xml is not None else super().compile_xml(xml, params)
 
     def model_from_file(self, path):
-        return builder.model_from_path(path)
+        """A saved Kugle MJCF (e.g. models/generated/kugle.xml): the exact model as MuJoCo compiles it (its
+        constraint runs in the callback), the thesis model with its per-dof armature applied."""
+        from pathlib import Path
+
+        xml = Path(path).read_text()
+        return exact.compile_xml(xml) if exact.CONSTANTS_NUMERIC in xml else builder.model_from_xml(xml)
 
     def build_model(self, params: Params, with_sensors: bool = False):
         if with_sensors and not variant(params).sensors:
@@ -130,6 +135,11 @@ class KugleSpec(RobotSpec):
 
     def labels(self, params: Params):
         return variant(params).labels(params)
+
+    def wheel_rates(self, params: Params):
+        """None: the omniwheels' rates follow the ball's and the body's motion (the no-slip constraint), so no
+        start can set them on their own (the exact model's omega_1..3 are states, but constrained ones)."""
+        return None
 
     def make_controller(self, name: str, params: Params):
         return OnThesisState(super().make_controller(name, params), variant(params).thesis_state)
