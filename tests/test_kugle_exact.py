@@ -154,3 +154,23 @@ def test_the_file_says_what_plain_mujoco_lacks(lumped):
     params, _, _ = lumped
     xml = exact.to_xml(params)
     assert xml.startswith("<!--") and "slip freely" in xml.split("-->")[0]
+
+
+def test_the_three_way_check_is_in_the_crosscheck_and_has_teeth(lumped):
+    """``cubli-mj crosscheck kugle`` holds exact MuJoCo = corrected Ch. 5 = Newton-Euler at 300 moving states to
+    1e-8 (measured 1.3e-13) and the energy to 1e-9 (5e-12), for both drivetrain settings, and the thesis MuJoCo
+    model = the thesis's energy by d'Alembert (6e-5, the contact); the same comparison with the cross term left
+    out of the analytic model misses by far more than that."""
+    from cubli_mj.robots.kugle import crosscheck, crosscheck_exact
+    from cubli_mj.robots.kugle.exact_analytic import KugleExactAnalytic
+
+    results = [r for r in crosscheck.run_all(kugle_plant.load())
+               if r.name.startswith(("exact MuJoCo", "corrected")) or "Lagrange-d'Alembert (the thesis" in r.name]
+    assert len(results) == 11 and all(r.passed for r in results), [(r.name, r.error) for r in results]
+    params, plant, model = lumped
+    data = mujoco.MjData(model)
+    without = KugleExactAnalytic(plant, cross_term=False)
+    for x, tau in crosscheck_exact.moving_states(5, seed=3):
+        a = crosscheck_exact.mujoco_accelerations(plant, model, data, exact.apply_constraint, x, tau, rotors=False)
+        b = without.accelerations(x, tau)
+        assert np.abs(a - b).max() > 1e-3 * np.abs(b).max()

@@ -1,15 +1,17 @@
-"""The Kugle's cross-checks so far (issue 4, in progress): the ``thesis`` MuJoCo model against the analytic model
-of Ch. 5 (``analytic.py``, derived with sympy) and against the thesis's assumptions (§3.2), and the linearization
-at upright against (J.7)/(J.8)/(J.14) (:func:`linearization_report`). The coupled linearization (J.10)-(J.13)
-(:func:`coupled_linearization_checks`), the planar model of App. K and (S.10) (:func:`planar_checks`) follow.
+"""The Kugle's cross-checks: the ``thesis`` MuJoCo model against the analytic model of Ch. 5 (``analytic.py``,
+derived with sympy) and against the thesis's assumptions (§3.2), and the linearization at upright against
+(J.7)/(J.8)/(J.14) (:func:`linearization_report`); the coupled linearization (J.10)-(J.13)
+(:func:`coupled_linearization_checks`), the planar model of App. K and (S.10) (:func:`planar_checks`); and the
+``exact`` model's three-way check and energy (``crosscheck_exact.py``).
 
 The ball-floor contact is the only departure from the thesis in the ``thesis`` model: torsional
 friction stops yaw spin and the noslip solver suppresses slip. At static states the two models agree to the
 contact's softness; at moving states they agree when the wheel inertia is zero and differ by terms of order
 J_w (r_k/r_w)^2 |omega|^2 when it is not: MuJoCo treats the wheels as inertia on the body's rotation relative to
 the ball (d'Alembert on the nonholonomic omniwheel constraint), while Ch. 5 substitutes the wheel rates into the
-Lagrangian before applying Euler-Lagrange. Which is right is an open question of issue 4; the check reports the
-size of the difference.
+Lagrangian before applying Euler-Lagrange, which adds a spurious velocity-dependent force (docs/errata.md K4:
+d'Alembert is right, and the corrected Ch. 5 model of ``exact_analytic.py`` with ``cross_term=False`` equals the
+``thesis`` MuJoCo model at moving states to the contact's precision).
 """
 
 from __future__ import annotations
@@ -329,7 +331,9 @@ def run_all(params: Params) -> list[CheckResult]:
     eig_mj, eig_an, eig_sw = (sorted_eigenvalues(M) for M in (A_mj, A_an, A_sw))
     eig_gap, _ = match_poles(eig_mj, eig_an, floor=1.0)
     J7_gap = np.abs(A_sw - thesis_A())
-    return coupled_linearization_checks(params) + planar_checks(params) + [
+    from cubli_mj.robots.kugle import crosscheck_exact
+
+    return coupled_linearization_checks(params) + planar_checks(params) + crosscheck_exact.run_all(params) + [
         CheckResult("omniwheel inertia = armature J_w (r_k/r_w)^2 diag(C^T C) on the body joint",
                     float(np.abs(armature - expected).max() / expected.max()), 1e-12, "relative",
                     "the same numbers through the builder's custom numeric and mj_setConst: rounding only",
