@@ -174,3 +174,18 @@ def test_the_three_way_check_is_in_the_crosscheck_and_has_teeth(lumped):
         a = crosscheck_exact.mujoco_accelerations(plant, model, data, exact.apply_constraint, x, tau, rotors=False)
         b = without.accelerations(x, tau)
         assert np.abs(a - b).max() > 1e-3 * np.abs(b).max()
+
+
+def test_linearize_shows_the_exact_model_beside_the_thesis():
+    """`cubli-mj linearize kugle`: the exact model's A and B from MuJoCo's finite differences equal the corrected
+    Ch. 5's (measured 3.9e-6 and 1e-14: truncation only, there is no contact), and both differ from the thesis's
+    where the cross term acts: the yaw row of B (-6.36 against -6.89 with the geared rotors)."""
+    from cubli_mj import api
+
+    report = api.linearize("kugle")
+    e = report["json"]["exact_model"]
+    assert e["max_abs_A_exact_mujoco_minus_analytic"] < 2e-5 and e["max_abs_B_exact_mujoco_minus_analytic"] < 1e-9
+    B_exact, B_thesis = np.array(e["B"]["exact_analytic"]), np.array(e["B"]["thesis_analytic"])
+    assert np.all(np.abs(B_exact[11] / B_thesis[11] - 1) > 0.05)  # yaw: the wheels' spin now carries the body's
+    assert e["yaw_inertia_kg_m2"]["exact"] > 1.05 * e["yaw_inertia_kg_m2"]["thesis"]
+    assert "The exact model" in report["text"]

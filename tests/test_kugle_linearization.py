@@ -70,7 +70,8 @@ def test_mujoco_fd_does_not_depend_on_the_step(params):
 def test_linearization_checks_pass(params):
     results, checks = linearization_checks(params)
     assert all(r.passed for r in results), [(r.name, r.error, r.tolerance) for r in results if not r.passed]
-    assert len(results) == 17  # static, slip and wheel-map checks, linearization at upright, coupled, planar, (S.10)
+    # static, slip and wheel-map checks, linearization at upright, coupled, planar, (S.10); the exact model's 11
+    assert len(results) == 28
     assert checks[LINEARIZATION_CHECKS[0]].error < 1e-4
     assert checks[LINEARIZATION_CHECKS[2]].error < crosscheck.J7_PRINT_TOLERANCE
 

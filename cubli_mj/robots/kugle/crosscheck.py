@@ -301,7 +301,49 @@ def linearization_report(params: Params) -> dict:
                     f"{_fmt(eigs['analytic_swapped'][k]):>14} {_fmt(THESIS_J14[k]):>14}")
     text.append("(J.14) prints 11 values with 7 zeros; the text counts 8 integrators. Its 3.7442 is 4.3e-4 above "
                 "the analytic 3.74377 (tests/test_kugle_analytic.py).")
+    text += ["", *exact_comparison_text(params, js)]
     return {"json": js, "text": "\n".join(text)}
+
+
+def exact_comparison_text(params: Params, js: dict) -> list[str]:
+    """The exact model beside the thesis's at upright (crosscheck_exact.linearization_comparison), as lines of the
+    report; its numbers go into ``js["exact_model"]``."""
+    from cubli_mj.robots.kugle.crosscheck_exact import linearization_comparison
+
+    c = linearization_comparison(params)
+    (A_x, B_x), (A_xa, B_xa), (A_t, B_t) = (c["linearizations"][k] for k in
+                                             ("exact_mujoco", "exact_analytic", "thesis_analytic"))
+    cols = tangent_columns()
+    js["exact_model"] = {
+        "drivetrain": c["drivetrain"],
+        "A": {"exact_mujoco": _nan_to_none(A_x), "exact_analytic": A_xa.tolist(), "thesis_analytic": A_t.tolist()},
+        "B": {"exact_mujoco": B_x.tolist(), "exact_analytic": B_xa.tolist(), "thesis_analytic": B_t.tolist()},
+        "eigenvalues": {k: [_fmt(z) for z in v] for k, v in c["eigenvalues"].items()},
+        "yaw_inertia_kg_m2": c["yaw_inertia_kg_m2"],
+        "max_abs_A_exact_mujoco_minus_analytic": float(np.abs(A_x[6:, cols] - A_xa[6:, cols]).max()),
+        "max_abs_B_exact_mujoco_minus_analytic": float(np.abs(B_x - B_xa).max()),
+    }
+    e = js["exact_model"]
+    out = [f"The exact model (model.variant = 'exact', drivetrain = {str(c['drivetrain']).lower()}: the wheels' "
+           "spin includes the body's rotation, docs/errata.md K4)",
+           "beside the thesis's (Ch. 5 as printed), same parameters. MuJoCo by the same central differences:",
+           f"  max |A_mujoco - A_corrected_Ch5| = {e['max_abs_A_exact_mujoco_minus_analytic']:.2e}, "
+           f"max |B_mujoco - B_corrected_Ch5| = {e['max_abs_B_exact_mujoco_minus_analytic']:.2e} (no contact here: "
+           "FD truncation only)",
+           "A acceleration rows (nonzero entries), exact / thesis:"]
+    for i, j in ((6, 4), (7, 3), (9, 3), (10, 4)):
+        out.append(f"  {ACCELERATION_ROWS[i - 6]}/{STATE_NAMES[j]:<4} {A_xa[i, j]:>10.4f} {A_t[i, j]:>10.4f}  "
+                   f"({(A_xa[i, j] / A_t[i, j] - 1) * 100:+.2f} %)")
+    out.append("B acceleration rows, exact / thesis:")
+    for name, rx, rt in zip(ACCELERATION_ROWS, B_xa[6:], B_t[6:]):
+        out.append(f"  {name:<6}" + "".join(f"{a:>9.4f}" for a in rx) + "   |" + "".join(f"{b:>9.4f}" for b in rt))
+    ex_, th_ = c["eigenvalues"]["exact_analytic"], c["eigenvalues"]["thesis_analytic"]
+    out.append("unstable poles, exact / thesis: " + ", ".join(f"{_fmt(a)} / {_fmt(b)}" for a, b in zip(ex_[:2], th_[:2]))
+               + " rad/s (8 zeros and the mirrored stable poles in the JSON)")
+    yi = c["yaw_inertia_kg_m2"]
+    out.append(f"yaw inertia at rest (body and wheels through the constraint): exact {yi['exact']:.5f}, thesis "
+               f"{yi['thesis']:.5f} kg m^2 ({(yi['exact'] / yi['thesis'] - 1) * 100:+.1f} %)")
+    return out
 
 
 def run_all(params: Params) -> list[CheckResult]:

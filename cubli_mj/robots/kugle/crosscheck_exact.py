@@ -130,6 +130,54 @@ def thesis_model_is_dalembert(params: Params, n: int = 20, seed: int = 6) -> tup
     return worst_corrected, worst_printed, largest
 
 
+def mujoco_linearization(params: Params, eps: float = 3e-4, torque_step: float = 0.1):
+    """(A, B) of the exact MuJoCo model at upright by central differences in the thesis's state (5.97), as
+    :func:`cubli_mj.robots.kugle.crosscheck.mujoco_linearization` does for the thesis model (NaN in the q0, qd0
+    columns, which no MuJoCo state reaches)."""
+    from cubli_mj.robots.kugle.crosscheck import _upright
+
+    plant = KuglePlant.from_params(params)
+    rotors = exact.drivetrain(params)
+    model = exact.compile_xml(exact.to_xml(params))
+    data = mujoco.MjData(model)
+    constraint = exact.constraint_callback(model)
+
+    def chidd(x, tau):
+        return mujoco_accelerations(plant, model, data, constraint, x, tau, rotors)
+
+    zero = np.zeros(3)
+    A = np.zeros((12, 12))
+    A[:6, 6:] = np.eye(6)
+    A[6:, 2] = A[6:, 8] = np.nan
+    for j in (0, 1, 3, 4, 5, 6, 7, 9, 10, 11):
+        d = np.zeros(12)
+        d[j] = eps
+        A[6:, j] = (chidd(_upright(plant, d), zero) - chidd(_upright(plant, -d), zero)) / (2.0 * eps)
+    B = np.zeros((12, 3))
+    for j in range(3):
+        d = np.zeros(3)
+        d[j] = torque_step
+        B[6:, j] = (chidd(_upright(plant), d) - chidd(_upright(plant), -d)) / (2.0 * torque_step)
+    return A, B
+
+
+def linearization_comparison(params: Params) -> dict:
+    """At upright: the exact model's (A, B) (MuJoCo by finite differences and the corrected Ch. 5) beside the
+    thesis's model (Ch. 5 as printed), with the poles and the yaw inertia of each: what the cross term changes."""
+    from cubli_mj.robots.kugle.crosscheck import sorted_eigenvalues
+    from cubli_mj.robots.kugle.exact_analytic import yaw_inertia
+
+    p = params.with_overrides({"model.variant": "exact"})
+    plant = KuglePlant.from_params(p)
+    rotors = exact.drivetrain(p)
+    thesis, corrected = KugleAnalytic(plant), KugleExactAnalytic(plant, drivetrain=rotors)
+    lin = {"exact_mujoco": mujoco_linearization(p), "exact_analytic": corrected.linearize(),
+           "thesis_analytic": thesis.linearize()}
+    return {"drivetrain": rotors, "linearizations": lin,
+            "eigenvalues": {k: sorted_eigenvalues(A) for k, (A, _) in lin.items()},
+            "yaw_inertia_kg_m2": {"exact": yaw_inertia(corrected)[0], "thesis": yaw_inertia(thesis)[0]}}
+
+
 def _stats(errors: np.ndarray) -> dict:
     return {"median": float(np.median(errors)), "p95": float(np.percentile(errors, 95)), "max": float(errors.max())}
 
