@@ -1,6 +1,7 @@
-"""The Kugle's ``rollers`` MuJoCo variant (issue 4, item 2): omniwheels with passive rollers in frictional contact
-with the ball, the body on its own free joint, stock MuJoCo. Compared with ``thesis`` at looser tolerances; wheel
-and ball slip measured."""
+"""The Kugle's ``rollers`` MuJoCo variant (issue 4, item 2; issue 12, item 4): omniwheels with passive rollers in
+frictional contact with the ball, the body on its own free joint, stock MuJoCo, the wheels' and rotors' spin inertia
+on bodies (with the cross term). Compared with ``exact`` (the same drivetrain setting) under the SMC, and with both
+``exact`` and ``thesis`` in a yaw drive, which tells them apart; wheel, ball and gear slip measured."""
 
 import math
 
@@ -16,15 +17,14 @@ from cubli_mj.controllers.kugle.smc import (
     quaternion_from_euler,
 )
 from cubli_mj.robots import get_robot
-from cubli_mj.robots.kugle import builder, rollers
-from cubli_mj.robots.kugle.analytic import KugleAnalytic
-from cubli_mj.robots.kugle.conventions import body_quaternion
+from cubli_mj.robots.kugle import exact, rollers
 from cubli_mj.robots.kugle.plant import KuglePlant, load
+from cubli_mj.robots.kugle.robot import VARIANTS
 
 
 @pytest.fixture(scope="module")
 def params():
-    return load(overrides=["model.variant=thesis"])
+    return load(overrides=["model.variant=rollers", "model.drivetrain=true"])
 
 
 @pytest.fixture(scope="module")
@@ -62,27 +62,57 @@ def _settled(params, model, seconds=0.5, q=(1.0, 0.0, 0.0, 0.0)):
     return d
 
 
-def test_mass_and_wheel_inertia_match_the_thesis(params, plant, model):
-    """Body + wheels + rollers have the thesis's M_b and p_COM; hub + rollers + hinge armature give J_w about
-    each shaft (D.9)."""
-    d = mujoco.MjData(model)
-    d.qpos[:], _ = rollers.initial_state(params, model, (1, 0, 0, 0))
-    mujoco.mj_forward(model, d)
-    b = model.body("body").id
-    assert math.isclose(model.body_subtreemass[b], plant.M_b, rel_tol=1e-12)
-    com = d.subtree_com[b] - d.xpos[b]
-    assert np.allclose(com, plant.p_COM, atol=1e-12)
-    for k in (1, 2, 3):
-        j = model.joint(f"wheel_{k}").id
-        assert np.allclose(model.jnt_axis[j], [0, 0, 1])
-        w = model.body(f"wheel_{k}").id
-        R = d.xmat[w].reshape(3, 3)
-        assert np.allclose(R[:, 2], plant.C[k - 1], atol=1e-12)            # shaft along C's row
-        assert np.allclose(d.xpos[w] - d.xpos[b], plant.wheel_centres[k - 1], atol=1e-12)
-        parts = rollers.wheel_parts(plant)
-        about_shaft = parts["hub_I"][2] + rollers.N_ROLLERS * (parts["roller_I"][2] + rollers.ROLLER_MASS
-                                                               * parts["rc"] ** 2)
-        assert math.isclose(about_shaft + model.dof_armature[model.jnt_dofadr[j]], plant.J_w, rel_tol=1e-12)
+def _locked_inertia(m, d, root: int) -> np.ndarray:
+    """Inertia [kg m^2] of body ``root``'s subtree locked, about its centre of mass, world axes."""
+    c, J = d.subtree_com[root], np.zeros((3, 3))
+    for i in range(m.nbody):
+        j = i
+        while j > 0 and j != root:
+            j = int(m.body_parentid[j])
+        if j != root:
+            continue
+        R, r = d.ximat[i].reshape(3, 3), d.xipos[i] - c
+        J += R @ np.diag(m.body_inertia[i]) @ R.T + m.body_mass[i] * (r @ r * np.eye(3) - np.outer(r, r))
+    return J
+
+
+@pytest.mark.parametrize("drivetrain", [True, False])
+def test_locked_totals_are_the_thesis_and_the_spin_inertia_is_on_bodies(params, plant, model, drivetrain):
+    """Body + wheels + rollers (+ rotors) locked: exactly Table 2.1's M_b, p_COM and J_b. No joint has armature;
+    the mass matrix couples each wheel's rate with the body's angular velocity by its spin inertia along the shaft,
+    M[wheel_i, w_B] = J a_i^T (the cross term; with hinge armature it would be only the hub's and rollers' share),
+    with J = J_ow and a rotor coupled by (J_m + J_g) a_i^T, held at n_gear x the wheel by a joint equality, or
+    lumped J = J_w (D.9) without the drivetrain."""
+    m = model if drivetrain else rollers.compile_rollers_model(params.with_overrides({"model.drivetrain": False}))
+    assert rollers.has_rotors(m) == drivetrain and m.nv == 12 + 3 * (rollers.N_ROLLERS + 1) + 3 * drivetrain
+    d = mujoco.MjData(m)
+    d.qpos[:], _ = rollers.initial_state(params, m, (1, 0, 0, 0))
+    mujoco.mj_forward(m, d)
+    b = m.body("body").id
+    assert math.isclose(m.body_subtreemass[b], plant.M_b, rel_tol=1e-12)
+    assert np.allclose(d.subtree_com[b] - d.xpos[b], plant.p_COM, atol=1e-12)
+    assert np.allclose(_locked_inertia(m, d, b), plant.J_b, rtol=0, atol=1e-12)
+    assert not m.dof_armature.any()
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, M)
+    J = plant.J_ow if drivetrain else plant.J_w
+    for i in range(3):
+        w = m.body(f"wheel_{i + 1}").id
+        assert np.allclose(d.xmat[w].reshape(3, 3)[:, 2], plant.C[i], atol=1e-12)  # shaft along C's row
+        assert np.allclose(d.xpos[w] - d.xpos[b], plant.wheel_centres[i], atol=1e-12)
+        k = rollers.wheel_qvel_index(m)[i]
+        assert math.isclose(M[k, k], J, rel_tol=1e-12)
+        assert np.allclose(M[k, 9:12], J * plant.C[i], rtol=0, atol=1e-15)
+        if drivetrain:
+            r = rollers.rotor_qvel_index(m)[i]
+            assert math.isclose(M[r, r], plant.J_m + plant.J_g, rel_tol=1e-12)
+            assert np.allclose(M[r, 9:12], (plant.J_m + plant.J_g) * plant.C[i], rtol=0, atol=1e-15)
+            assert M[r, k] == 0.0
+            e = m.equality(f"gear_{i + 1}")
+            assert (e.obj1id[0], e.obj2id[0]) == (m.joint(f"rotor_{i + 1}").id, m.joint(f"wheel_{i + 1}").id)
+            assert np.allclose(e.data[:5], [0.0, plant.n_gear, 0.0, 0.0, 0.0])
+    assert math.isclose(exact.cross_term_coefficient(plant, drivetrain),
+                        J + (plant.n_gear * (plant.J_m + plant.J_g) if drivetrain else 0.0), rel_tol=1e-12)
 
 
 def test_a_roller_of_every_wheel_touches_the_ball_at_any_wheel_angle(params, plant, model):
@@ -97,11 +127,12 @@ def test_a_roller_of_every_wheel_touches_the_ball_at_any_wheel_angle(params, pla
         mujoco.mj_resetData(model, d)
         d.qpos[:] = base
         d.qpos[rollers.wheel_qpos_index(model)] = angle
+        d.qpos[rollers.rotor_qpos_index(model)] = plant.n_gear * angle  # the gear's equality holds
         for _ in range(100):  # 0.1 s settle under gravity, zero torque: the body drops by at most the ripple
             mujoco.mj_step(model, d)
         fn, count = _wheel_normal_forces(model, d)
         assert count.min() >= 1 and fn.min() > 50.0, (angle, count, fn)
-        assert np.abs(d.qpos[rollers.wheel_qpos_index(model)] - angle).max() < 0.05  # ripple cogging turns them <= 0.011 rad (spacing 0.52)
+        assert np.abs(d.qpos[rollers.wheel_qpos_index(model)] - angle).max() < 0.05  # cogging <= 0.02 rad
         sink = d.qpos[2] - d.qpos[9]
         assert 0.0 < sink < 1.5e-4, sink  # static compression + envelope ripple (<= 79 um)
 
@@ -149,22 +180,67 @@ def test_wheel_rates_follow_the_omniwheel_kinematics(params, plant, model):
     assert np.abs(rollers.wheel_slip(model, d.qpos, d.qvel, plant)).max() < 0.01 * expected.max()
 
 
+class _Constant:
+    """Constant motor torques from t0 on (zero before)."""
+
+    def __init__(self, tau, t0=0.0):
+        self.tau, self.t0 = list(tau), t0
+
+    def reset(self):
+        pass
+
+    def __call__(self, t, qpos, qvel):
+        return self.tau if t >= self.t0 - 1e-9 else [0.0, 0.0, 0.0]
+
+
+def _final_body_rate(params, variant, tau, seconds, model=None, settle=0.0):
+    """The body's angular velocity w_B (body axes) after ``seconds`` of constant torques from rest, upright."""
+    p = params.with_overrides({"model.variant": variant})
+    sim = get_robot("kugle").make_simulation(p, _Constant(tau, settle), model=model)
+    sim.set_state(*VARIANTS[variant].rest_state(p, (1.0, 0.0, 0.0, 0.0)))
+    tr = sim.run(settle + seconds)
+    assert not tr.diverged, tr.divergence_reason
+    x = np.asarray(VARIANTS[variant].thesis_state(tr.qpos[-1], tr.qvel[-1]), dtype=float)
+    return 2.0 * quat.multiply(quat.conjugate(x[2:6]), x[8:12])[1:], tr
+
+
+@pytest.mark.parametrize("drivetrain", [True, False])
+def test_a_yaw_drive_follows_exact_not_thesis(params, plant, model, drivetrain):
+    """0.3 N m on each motor for 0.5 s from rest turns the body about its axis, where the wheels' cross term
+    matters most (J_bz = 0.1 kg m^2). Yaw rate after 0.5 s [rad/s], measured: drivetrain: rollers -5.685, exact
+    -5.726 (0.7 % apart), thesis -6.205 (8 %); lumped: rollers -5.204, exact -5.228 (0.5 %), thesis -6.205 (16 %).
+    (With the wheels' spin inertia as hinge armature, before issue 12, rollers gave -6.096, near thesis.)
+    Stated: within 2 % of exact, more than 5 % from thesis; the rotor's gear residual below 0.05 rad/s."""
+    p = params.with_overrides({"model.drivetrain": drivetrain})
+    m = model if drivetrain else rollers.compile_rollers_model(p)
+    tau = [0.3, 0.3, 0.3]
+    w_r, tr = _final_body_rate(p, "rollers", tau, 0.5, model=m, settle=0.1)  # settled onto the rollers first
+    w_e, _ = _final_body_rate(p, "exact", tau, 0.5)
+    w_t, _ = _final_body_rate(p, "thesis", tau, 0.5)
+    assert w_e[2] < -5.0 and np.abs(w_e[:2]).max() < 1e-9
+    assert abs(w_r[2] - w_e[2]) < 0.02 * abs(w_e[2])
+    assert abs(w_r[2] - w_t[2]) > 0.05 * abs(w_t[2])
+    assert np.abs(w_r[:2]).max() < 1e-3
+    if drivetrain:
+        assert np.abs(rollers.gear_error(m, tr.qpos, tr.qvel, plant)[1]).max() < 0.05
+
+
 @pytest.fixture(scope="module")
 def smc_runs(params, plant, model):
-    """SMC from (3, -3, 3) deg for 30 s on the rollers model and on the thesis model."""
+    """SMC from (3, -3, 3) deg for 30 s on the rollers model and on the exact model (drivetrain both)."""
     a = math.radians(3.0)
     q0 = quaternion_from_euler(a, -a, a)
-    sim = get_robot("kugle").make_simulation(
-        params.with_overrides({"model.variant": "rollers"}),
-        rollers.on_rollers_state(SlidingModeController.from_params(params, reference=ConstantReference())),
+    robot = get_robot("kugle")
+    sim = robot.make_simulation(
+        params, rollers.on_rollers_state(SlidingModeController.from_params(params, reference=ConstantReference())),
         model=model)
     sim.set_state(*rollers.initial_state(params, model, q0))
     tr = sim.run(30.0)
-    robot = get_robot("kugle")
-    ideal = robot.make_simulation(params, robot.make_controller("smc", params))
-    ideal.set_state(*builder.mujoco_state(plant, KugleAnalytic.state(q=q0)))
-    ti = ideal.run(30.0)
-    return tr, ti
+    pe = params.with_overrides({"model.variant": "exact"})
+    reference = robot.make_simulation(pe, robot.make_controller("smc", pe))
+    reference.set_state(*exact.rest_state(pe, q0))
+    te = reference.run(30.0)
+    return tr, te
 
 
 def test_smc_balances_the_rollers_model_for_30_s(params, smc_runs):
@@ -174,31 +250,47 @@ def test_smc_balances_the_rollers_model_for_30_s(params, smc_runs):
     rpy = np.degrees([euler_from_quaternion(q[10:14]) for q in tr.qpos])
     assert np.allclose(rpy[0], [3.0, -3.0, 3.0], atol=1e-9)
     late = tr.t > 2.0
-    assert np.abs(rpy[late, :2]).max() < 0.1    # roll/pitch chatter from the rollers: ~0.03 deg
+    assert np.abs(rpy[late, :2]).max() < 0.1    # roll/pitch chatter from the rollers: ~0.027 deg
     assert np.abs(rpy[late, 2]).max() < 1.0
     assert np.abs(tr.ctrl).max() <= params.motor.torque_limit + 1e-12
 
 
-def test_rollers_deviation_from_thesis_and_slip(params, plant, model, smc_runs):
-    """Stated tolerances: roll/pitch RMS difference from thesis < 0.05 deg (measured ~0.013 deg), max < 0.3 deg
-    (0.17 deg, the saturated first 0.2 s); ball path within 15 % of thesis's (the slow drift of a ball that is
-    not held, ~0.25 m of 3 m); rim slip RMS < 0.03 m/s (0.02; up to 0.9 m/s in the first 0.2 s, when the
-    saturated torques unload a wheel), below 5 mm/s after 1 s; ball-floor slip < 1e-5 m/s, yaw < 1e-4 rad/s."""
-    tr, ti = smc_runs
-    n = min(len(tr.t), len(ti.t))
+def test_rollers_deviation_from_exact_and_slip(params, plant, model, smc_runs):
+    """Against ``exact`` (drivetrain), measured: roll/pitch RMS difference 0.0137 / 0.0152 deg, max 0.234 deg (in
+    the saturated first 0.3 s, RMS 0.11 deg there, while a wheel is unloaded and slips); after 2 s RMS 0.0073 /
+    0.0104 deg, max 0.027 deg (the rollers' chatter); ball path 0.32 m from exact's after 30 s (10 % of its
+    3.13 m: a ball that is not held drifts); rim slip RMS 0.021 m/s (up to 1.16 m/s in the first 0.21 s), <= 2.4
+    mm/s after 1 s; ball-floor slip 1.1e-6 m/s, yaw 6.5e-6 rad/s; gear residual (rotor - n_gear wheel) 0.33 rad/s
+    max at the saturated start, 0.0021 RMS, 0.0031 after 1 s, angle 4.5e-4 rad. Stated tolerances: RMS < 0.03 deg,
+    max < 0.3 deg, after 2 s RMS < 0.02 deg and max < 0.05 deg, path < 15 %, rim slip RMS < 0.03 m/s and < 5 mm/s
+    after 1 s, ball slip < 1e-5 m/s and yaw < 1e-4 rad/s, gear residual < 0.6 rad/s, < 0.01 rad/s after 1 s and
+    angle < 2e-3 rad.
+
+    Against ``thesis`` (not run here) the same run gives RMS 0.0147 / 0.0150 deg, max 0.238 deg: exact and thesis
+    themselves differ by only 0.0012 / 0.0004 deg RMS under this SMC, ten times less than the rollers' own
+    deviation, so this comparison cannot tell them apart (test_a_yaw_drive_follows_exact_not_thesis does)."""
+    tr, te = smc_runs
+    n = min(len(tr.t), len(te.t))
+    assert n == len(tr.t) == len(te.t)
     rpy = np.degrees([euler_from_quaternion(q[10:14]) for q in tr.qpos[:n]])
-    rpy_i = np.degrees([euler_from_quaternion(body_quaternion(q)) for q in ti.qpos[:n]])
-    diff = rpy[:, :2] - rpy_i[:, :2]
-    assert np.sqrt((diff ** 2).mean(axis=0)).max() < 0.05
+    rpy_e = np.degrees([euler_from_quaternion(np.asarray(exact.body_quaternion(q))) for q in te.qpos[:n]])
+    diff = rpy[:, :2] - rpy_e[:, :2]
+    assert np.sqrt((diff ** 2).mean(axis=0)).max() < 0.03
     assert np.abs(diff).max() < 0.3
-    path = np.linalg.norm(tr.qpos[n - 1, :2] - ti.qpos[n - 1, :2])
-    assert path < 0.15 * np.linalg.norm(ti.qpos[n - 1, :2])
+    late = tr.t[:n] > 2.0
+    assert np.sqrt((diff[late] ** 2).mean(axis=0)).max() < 0.02
+    assert np.abs(diff[late]).max() < 0.05
+    path = np.linalg.norm(tr.qpos[n - 1, :2] - te.qpos[n - 1, :2])
+    assert path < 0.15 * np.linalg.norm(te.qpos[n - 1, :2])
     ws = np.array([rollers.wheel_slip(model, a, b, plant) for a, b in zip(tr.qpos, tr.qvel)])
     assert np.sqrt((ws ** 2).mean()) < 0.03
     assert np.abs(ws[tr.t > 1.0]).max() < 5e-3
     bs = [rollers.ball_slip(a, b, plant.r_k) for a, b in zip(tr.qpos, tr.qvel)]
     assert max(np.linalg.norm(v) for v, _ in bs) < 1e-5
     assert max(abs(w) for _, w in bs) < 1e-4
+    ga, gv = rollers.gear_error(model, tr.qpos, tr.qvel, plant)
+    assert np.abs(gv).max() < 0.6 and np.abs(gv[tr.t > 1.0]).max() < 0.01
+    assert np.abs(ga).max() < 2e-3
 
 
 def test_thesis_state_of_a_resting_tilted_body(params, model):
@@ -215,10 +307,10 @@ def test_thesis_state_of_a_resting_tilted_body(params, model):
 
 def test_smc_balances_the_rollers_model_from_the_chapter_10_start(params, model):
     """(10, -10, 10) deg for 6 s: settles like the thesis model (roll/pitch within 0.1 deg by 2 s; thesis: 0.9 s),
-    the yaw overshoot past 80 deg and back; rim slip up to ~0.15 m/s while saturated."""
+    the yaw overshoot past 80 deg and back; rim slip up to 0.14 m/s while saturated."""
     a = math.radians(10.0)
     sim = get_robot("kugle").make_simulation(
-        params.with_overrides({"model.variant": "rollers"}),
+        params,
         rollers.on_rollers_state(SlidingModeController.from_params(params, reference=ConstantReference())),
         model=model)
     sim.set_state(*rollers.initial_state(params, model, quaternion_from_euler(a, -a, a)))

@@ -1,7 +1,11 @@
 """MJCF model (dm_control.mjcf) of the Kugle ballbot, variant ``rollers``: real omniwheels in frictional contact.
 
-Stock MuJoCo, no patches. Unlike the ``thesis`` variant (builder.py), nothing here enforces the thesis's
-kinematics: the wheel rates follow the body-ball rotation only through friction at the rollers.
+Stock MuJoCo, no patches. Unlike the ``thesis`` (builder.py) and ``exact`` (exact.py) variants, nothing here
+enforces the omniwheel kinematics: the wheel rates follow the body-ball rotation only through friction at the
+rollers. As in ``exact``, every spinning element is a body on a hinge, with no armature anywhere: a wheel carried by
+the turning body has the energy 1/2 J (thetad + a . w_B)^2 with its cross term J thetad (a . w_B), which hinge
+armature (and the thesis's energy) lacks. So ``exact`` with the same ``[model] drivetrain`` is the model this one is
+compared against (tests/test_kugle_rollers.py).
 
 Structure
 ---------
@@ -11,12 +15,20 @@ Structure
   ball centre when the wheels just touch). It rests on the ball through the three wheels' rollers.
 * ``wheel_1..3``: bodies on hinges ``wheel_1..3`` of the body, axis +a_i (rows of C = plant.shaft_axes), centre
   (r_k + r_w) n_i (4.14): a rim of radius r_w then touches the ball at p_c,i = r_k n_i (4.12) since n_i is
-  perpendicular to a_i. Wheel frame: x = -n_i (towards the ball), z = a_i.
+  perpendicular to a_i. Wheel frame: x = -n_i (towards the ball), z = a_i. A wheel (hub + rollers) carries
+  the shaft's spin inertia J on its bodies: J_ow with the drivetrain, the lumped J_w (D.9) without.
 * ``wheel_k_roller_j`` (j = 0..N-1): N passive rollers per wheel on hinges tangent to the rim (axis perpendicular
   to the shaft), at angle 2 pi j / N about the shaft. Each is an ellipsoid with semi-axes (rho, h, rho) (radial,
   tangent, axial), centre at R_c = r_w - rho from the shaft, and h = sqrt(rho r_w): then the ellipse's curvature
   radius at its outer point is h^2 / rho = r_w, so every roller osculates the r_w circle (the support distance
   from the shaft is r_w to second order in the angle from the roller's centre).
+* ``rotor_1..3`` (``[model] drivetrain = true``, the default, as in ``exact``): the motor rotor with its gear,
+  J_m + J_g about a_i, on its own hinge of the body, coaxial with wheel i at its centre (the GP 52 C gearhead),
+  held at n_gear times the wheel's angle by a joint equality ``gear_1..3`` (``polycoef = 0 n 0 0 0``; soft, see
+  below). Its energy is 1/2 (J_m + J_g)(n thetad + a . w_B)^2: the relative energy is the thesis's
+  1/2 J_w thetad^2 and the cross term's coefficient J_ow + n (J_m + J_g) = 1.43e-3 kg m^2 (lumped: J_w = 3.19e-3).
+  The motor acts on the wheel hinge (the output-shaft torque), the gear passes the rotor's share through the
+  equality.
 * Contacts: only roller-ball (explicit ``<pair>``, condim 3, friction ROLLER_FRICTION) and ball-floor.
 * ``motor_1..3``: motors on the wheel hinges, gear 1, ctrlrange +-1.6 N m (App. O.2): positive ctrl drives wheel i
   about +a_i relative to the body, the reaction acts on the body; actuator_velocity is theta_dot_i.
@@ -28,7 +40,7 @@ half-spacing of 15 deg, so at every wheel angle one or two rollers are at the ri
 ellipsoids ripples by 79 um below r_w (worst, midway between two rollers; :func:`envelope_ripple`). Under the
 body's weight the rollers sink ~16 um; midway between rollers the body drops by the ripple, so the contact never
 opens statically (tests/test_kugle_rollers.py settles at 13 wheel angles over one spacing: >= 1 contact and
-> 50 N on every wheel). The ripple is the source of a small cogging (the wheels turn <= 0.011 rad towards the
+> 50 N on every wheel). The ripple is the source of a small cogging (the wheels turn <= 0.02 rad towards the
 valleys) and of the ~0.01-0.04 deg roll/pitch chatter under the SMC. N = 16 would cut the ripple to 26 um.
 
 Contact parameters
@@ -38,26 +50,47 @@ friction 1.0 (rubber on rubber; the torque limit needs 1.6 / r_w = 32 N against 
 0.43 at rest), solref (4 ms, 1), solimp (0.99, 0.999, 1 mm). The noslip solver of the thesis variant's floor
 contact is kept (it acts on every contact, the roller contacts included). Measured: at the saturated start of the
 SMC the torques' net tangential force unloads one wheel at a time for ~0.2 s (the normal force of a wheel reaches
-0: the unilateral tripod cannot supply the joint force the thesis model's ball joint does), and that wheel slips (rim slip
-up to 0.9 m/s with friction 1.0, 0.14 m/s with 2.0); afterwards slip is below 5 mm/s.
+0: the unilateral tripod cannot supply the joint force the thesis model's ball joint does), and that wheel slips
+(rim slip up to 1.2 m/s with friction 1.0 and the drivetrain; 0.9 m/s before the wheels' spin inertia moved from
+armature onto the bodies; 0.14 m/s with friction 2.0, measured then); afterwards slip is below 5 mm/s.
 
-Timestep 1 ms (implicitfast); 0.5 ms and 2.5 ms give the same balance (late tilt 0.024 deg), RK4 works at twice
-the cost. 30 s of SMC run in ~3.5 s wall (~9x realtime; nv = 51).
+Gear coupling (drivetrain): a MuJoCo equality is a soft constraint. ROTOR_SOLREF (2 ms, the shortest time constant
+MuJoCo allows at the 1 ms step, critically damped) and ROTOR_SOLIMP (impedance 0.999-0.9999 over 1e-3 rad). Measured
+under the SMC from (3, -3, 3) deg for 30 s: the rotor's rate is off n thetad by at most 0.33 rad/s (at the
+saturated start, rotor rates up to 104 rad/s), 0.002 rad/s RMS and <= 0.003 rad/s after 1 s; its angle by
+<= 4.5e-4 rad. MuJoCo's default (20 ms, 0.9-0.95) gives 3.1 rad/s and 0.026 rad; impedance 0.9999 changes nothing
+that matters (0.31 rad/s), and the balance is the same with any of the three (roll/pitch RMS difference from
+``exact`` 0.013-0.015 deg).
+
+Timestep 1 ms (implicitfast); 0.5 ms, 2.5 ms and RK4 at 1 ms give the same balance (late tilt 0.026 deg; the gear
+residual scales with the step: 0.19 rad/s at 0.5 ms, 0.69 rad/s at 2.5 ms), RK4 at several times the cost. 30 s of
+SMC run in ~2.5 s wall (~12x realtime; nv = 54 with the rotors).
 
 Mass and inertia
 ----------------
-Each wheel has M_w (Table 2.1): N rollers of ROLLER_MASS and the hub the rest. The hub's and rollers' inertia about
-the shaft is physical; the rest of J_w (D.9) (J_ow's excess and the reflected rotor n^2 (J_m + J_g)) is armature on
-the wheel hinge, so the total about the shaft is J_w. The wheels' mass is inside M_b (Table 2.1), so the body's own
-inertial is the thesis's (M_b, p_COM, J_b) minus the three wheels (parallel-axis theorem): body + wheels at rest
-have exactly the thesis variant's mass, centre of mass and inertia. Roller hinges carry a small armature
-ROLLER_ARMATURE = 2e-6 kg m^2 (their own spin inertia is 3e-7 kg m^2; ASSUMED, runs without it not tried).
+Table 2.1's M_b, ^B p_COM and J_b are the body with its wheels (and rotors) locked, as in ``exact``: the body's own
+inertial is exact.body_proper (Table 2.1's totals minus the wheels and rotors by the parallel-axis theorem), and
+each wheel assembly (hub + N rollers, locked) is exactly ``exact``'s wheel element: mass M_w at the wheel centre,
+spin inertia J about the shaft and an ASSUMED transverse inertia exact.TRANSVERSE_FRACTION J = 0.6 J about the
+centre (MuJoCo's triangle inequality needs at least J/2; 0.6 gives a margin), so body + wheels + rollers + rotors
+locked are exactly the thesis's (M_b, p_COM, J_b) (tested to 1e-12). The N rollers (ROLLER_MASS each) take their
+share; the hub is the rest: with the drivetrain, hub diag(4.76e-4, 4.76e-4, 7.99e-4) kg m^2 (J = J_ow = 9e-4, of
+which the rollers 1.0e-4); lumped, diag(1.85e-3, 1.85e-3, 3.09e-3) (J = J_w). J_ow exceeds M_w r_w^2 = 6.75e-4,
+the most a 270 g wheel of 5 cm radius can hold (models/kugle.toml); MuJoCo only checks the triangle inequality, and
+the spin inertia has to be on the body to carry the cross term. The rotor is ``exact``'s too: exact.ROTOR_MASS
+(ASSUMED), J_m + J_g about the shaft, 0.6 (J_m + J_g) transverse. Each roller is a solid ellipsoid (3.1e-7 kg m^2
+about its axis) plus ROLLER_EXTRA_SPIN = 2e-6 kg m^2 about its axis (ASSUMED; until now it was armature on the
+roller hinge, runs without it not tried), its transverse moments raised to 0.6 of that (1.39e-6) for the triangle
+inequality; no joint has armature.
 
 Layout
 ------
-``qpos``: [ball x, y, z, q_K (4) | body pos (3), q_B (world <- body, 4) | wheel_1, its N rollers | wheel_2, ... ]
-``qvel``: [ball v (3), ball omega (ball frame, 3) | body v (3), body omega (body frame, 3) | wheel_1, rollers, ...]
-(nq = 14 + 3 (N + 1), nv = 12 + 3 (N + 1)); :func:`wheel_qpos_index` / :func:`wheel_qvel_index` give the hinges.
+``qpos``: [ball x, y, z, q_K (4) | body pos (3), q_B (world <- body, 4) | wheel_1, its N rollers | wheel_2, ... |
+rotor_1..3 (drivetrain)]
+``qvel``: [ball v (3), ball omega (ball frame, 3) | body v (3), body omega (body frame, 3) | wheel_1, rollers, ... |
+rotor rates (drivetrain)]
+(nq = 14 + 3 (N + 1) (+ 3), nv = 12 + 3 (N + 1) (+ 3)); :func:`wheel_qpos_index` / :func:`wheel_qvel_index` give
+the wheel hinges, :func:`rotor_qpos_index` / :func:`rotor_qvel_index` the rotors'.
 ``ctrl`` (3,): tau_0..2 as in the thesis variant.
 """
 
@@ -71,19 +104,18 @@ from cubli_mj import quaternion as quat
 from cubli_mj.elementwise import acos, clip, sqrt
 from cubli_mj.mjcf_util import mjcf
 from cubli_mj.params import Params
-from cubli_mj.robots.kugle import builder
+from cubli_mj.robots.kugle import builder, exact
 from cubli_mj.robots.kugle.analytic import pure_product
 from cubli_mj.robots.kugle.conventions import OnThesisState
-from cubli_mj.robots.kugle.plant import KuglePlant
+from cubli_mj.robots.kugle.plant import KuglePlant, check_rigid_inertia
 
 VARIANT = "rollers"
 
 N_ROLLERS = 12                 # per wheel, ASSUMED (see the module docstring)
 ROLLER_RADIUS = 0.0125         # rho [m], ASSUMED
 ROLLER_MASS = 0.005            # [kg] each, ASSUMED (part of M_w)
-ROLLER_ARMATURE = 2e-6         # [kg m^2] on each roller hinge, ASSUMED
+ROLLER_EXTRA_SPIN = 2e-6       # [kg m^2] added to each roller's spin inertia on its body, ASSUMED
 ROLLER_DAMPING = 0.0
-HUB_RADIUS = 0.035             # [m] for the hub's own inertia (a disc), ASSUMED
 ROLLER_CONDIM = 3
 ROLLER_FRICTION = 1.0          # rubber roller on the rubber-coated ball, ASSUMED
 ROLLER_SOLREF = (0.004, 1.0)
@@ -92,6 +124,10 @@ TIMESTEP = 0.001               # [s]: divides the 5 ms control period
 INTEGRATOR = "implicitfast"
 NOSLIP_ITERATIONS = builder.NOSLIP_ITERATIONS
 NOSLIP_TOLERANCE = 1e-8
+#: the rotor-wheel gear coupling (joint equality rotor_i = n_gear wheel_i): time constant 2 ms (twice the step,
+#: MuJoCo's lower limit), impedance 0.999 (module docstring: measured residuals)
+ROTOR_SOLREF = (0.002, 1.0)
+ROTOR_SOLIMP = (0.999, 0.9999, 0.001, 0.5, 2.0)
 
 ROLLER_RGBA = (0.2, 0.2, 0.7, 1.0)
 
@@ -122,28 +158,33 @@ def _frame(x, y) -> np.ndarray:
     return np.column_stack([x, y, np.cross(x, y)])
 
 
-def wheel_parts(plant: KuglePlant, n: int = N_ROLLERS, rho: float = ROLLER_RADIUS, m_r: float = ROLLER_MASS):
-    """Hub and roller inertials in the wheel frame, and the hinge armature making the shaft total J_w."""
+def wheel_parts(plant: KuglePlant, drivetrain: bool = True, n: int = N_ROLLERS, rho: float = ROLLER_RADIUS,
+                m_r: float = ROLLER_MASS, transverse_fraction: float = exact.TRANSVERSE_FRACTION):
+    """Hub and roller inertials in the wheel frame (x = -n_i, z = a_i), such that hub + rollers locked have the
+    mass M_w, their centre of mass at the wheel centre and the inertia diag(f J, f J, J) about it, J the shaft's
+    spin inertia (J_ow with the drivetrain, else the lumped J_w) and f the ASSUMED ``transverse_fraction``: the
+    ``exact`` variant's wheel element (exact.element_inertia), so that exact.body_proper gives the body proper."""
     r_w = plant.r_w
     rc, h = r_w - rho, roller_half_length(rho, r_w)
     m_hub = plant.M_w - n * m_r
     if m_hub <= 0:
         raise ValueError("the rollers weigh more than the wheel's M_w")
-    hub_I = np.array([0.25, 0.25, 0.5]) * m_hub * HUB_RADIUS**2
-    # solid ellipsoid, semi-axes (rho, h, rho) along roller x (radial), y (tangent, its axis), z (shaft)
-    roller_I = m_r / 5.0 * np.array([h * h + rho * rho, 2 * rho * rho, h * h + rho * rho])
-    about_shaft = hub_I[2] + n * (roller_I[2] + m_r * rc * rc)
-    armature = plant.J_w - about_shaft
-    if armature < 0:
-        raise ValueError("hub and rollers alone exceed J_w")
-    # whole wheel about its centre, wheel frame
-    I_wheel = np.diag(hub_I)
+    spin = exact.spinning_elements(plant, drivetrain)[0][1]
+    # solid ellipsoid, semi-axes (rho, h, rho) along roller x (radial), y (tangent, its axis), z (shaft), with
+    # ROLLER_EXTRA_SPIN about its axis; the transverse moments raised where needed to keep the triangle inequality
+    # (Ix + Iz >= Iy) with the same 0.6 margin as the wheel's
+    Iy = 2 * rho * rho * m_r / 5.0 + ROLLER_EXTRA_SPIN
+    It = max(m_r / 5.0 * (h * h + rho * rho), transverse_fraction * Iy)
+    roller_I = np.array([It, Iy, It])
+    rollers_I = np.zeros((3, 3))
     for j in range(n):
         phi = 2 * math.pi * j / n
         R = _frame([math.cos(phi), math.sin(phi), 0], [-math.sin(phi), math.cos(phi), 0])
-        p = rc * R[:, 0]
-        I_wheel = I_wheel + R @ np.diag(roller_I) @ R.T + m_r * _pa(p)
-    return dict(rc=rc, h=h, m_hub=m_hub, hub_I=hub_I, roller_I=roller_I, armature=armature, I_wheel=I_wheel)
+        rollers_I = rollers_I + R @ np.diag(roller_I) @ R.T + m_r * _pa(rc * R[:, 0])
+    wheel_I = exact.element_inertia(spin, [0.0, 0.0, 1.0], transverse_fraction)
+    hub_I = 0.5 * ((wheel_I - rollers_I) + (wheel_I - rollers_I).T)
+    check_rigid_inertia(hub_I, "rollers variant: the omniwheel hub (spin inertia minus the rollers')")
+    return dict(rc=rc, h=h, m_hub=m_hub, hub_I=hub_I, roller_I=roller_I, spin=spin, I_wheel=wheel_I)
 
 
 def _wheel_frames(plant: KuglePlant):
@@ -155,30 +196,21 @@ def _wheel_frames(plant: KuglePlant):
     return out
 
 
-def core_inertial(plant: KuglePlant, parts) -> tuple[float, np.ndarray, np.ndarray]:
-    """(mass, com, inertia about com) of the body without its wheels, so that body + wheels = (M_b, p_COM, J_b)."""
-    J_tot_O = plant.J_b + plant.M_b * _pa(plant.p_COM)
-    m_w = plant.M_w
-    J_w_O = np.zeros((3, 3))
-    mc = plant.M_b * plant.p_COM
-    for i, R in enumerate(_wheel_frames(plant)):
-        c = plant.wheel_centres[i]
-        J_w_O += R @ parts["I_wheel"] @ R.T + m_w * _pa(c)
-        mc = mc - m_w * c
-    m_core = plant.M_b - 3 * m_w
-    c_core = mc / m_core
-    J_core = J_tot_O - J_w_O - m_core * _pa(c_core)
-    return m_core, c_core, 0.5 * (J_core + J_core.T)
+def _fullinertia(J) -> list[float]:
+    return [J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2]]
 
 
 def build_rollers_mjcf(params: Params, n_rollers: int = N_ROLLERS, roller_radius: float = ROLLER_RADIUS,
                        friction: float = ROLLER_FRICTION, timestep: float = TIMESTEP,
-                       integrator: str = INTEGRATOR, noslip: bool = True) -> mjcf.RootElement:
-    """The ``rollers`` Kugle as an ``mjcf.RootElement`` (module docstring)."""
+                       integrator: str = INTEGRATOR, noslip: bool = True,
+                       drivetrain: bool | None = None) -> mjcf.RootElement:
+    """The ``rollers`` Kugle as an ``mjcf.RootElement`` (module docstring); ``drivetrain`` None: ``[model]
+    drivetrain``."""
     plant = KuglePlant.from_params(params)
     builder._check_supported(plant, params.source)
+    with_rotors = exact.drivetrain(params) if drivetrain is None else bool(drivetrain)
     r_k, r_w = plant.r_k, plant.r_w
-    parts = wheel_parts(plant, n_rollers, roller_radius)
+    parts = wheel_parts(plant, with_rotors, n_rollers, roller_radius)
 
     root = mjcf.RootElement(model=f"kugle_{VARIANT}")
     root.compiler.angle = "radian"
@@ -216,9 +248,9 @@ def build_rollers_mjcf(params: Params, n_rollers: int = N_ROLLERS, roller_radius
 
     body = root.worldbody.add("body", name="body", pos=[0.0, 0.0, z0])
     body.add("freejoint", name="body")
-    m_core, c_core, J_core = core_inertial(plant, parts)
-    body.add("inertial", pos=c_core, mass=m_core,
-             fullinertia=[J_core[0, 0], J_core[1, 1], J_core[2, 2], J_core[0, 1], J_core[0, 2], J_core[1, 2]])
+    # the body proper: Table 2.1's locked totals minus the wheels (hub + rollers) and the rotors
+    m_core, c_core, J_core = exact.body_proper(plant, with_rotors, source=params.source)
+    body.add("inertial", pos=c_core, mass=m_core, fullinertia=_fullinertia(J_core))
     draw = dict(density=0, contype=0, conaffinity=0, group=1)
     top = 2.0 * float(plant.p_COM[2])
     body.add("geom", name="body_column", type="cylinder", fromto=[0, 0, r_k + r_w + 0.03, 0, 0, top],
@@ -231,8 +263,8 @@ def build_rollers_mjcf(params: Params, n_rollers: int = N_ROLLERS, roller_radius
         k = i + 1
         centre = plant.wheel_centres[i]
         wheel = body.add("body", name=f"wheel_{k}", pos=centre, xyaxes=[*R[:, 0], *R[:, 1]])
-        wheel.add("joint", name=f"wheel_{k}", type="hinge", axis=[0, 0, 1], armature=parts["armature"])
-        wheel.add("inertial", pos=[0, 0, 0], mass=parts["m_hub"], diaginertia=list(parts["hub_I"]))
+        wheel.add("joint", name=f"wheel_{k}", type="hinge", axis=[0, 0, 1])
+        wheel.add("inertial", pos=[0, 0, 0], mass=parts["m_hub"], fullinertia=_fullinertia(parts["hub_I"]))
         wheel.add("geom", name=f"hub_{k}", type="cylinder", size=[rc - 0.4 * rho, 0.006],
                   rgba=builder.WHEEL_RGBA, **draw)
         for j in range(n_r):
@@ -241,7 +273,7 @@ def build_rollers_mjcf(params: Params, n_rollers: int = N_ROLLERS, roller_radius
             roller = wheel.add("body", name=f"wheel_{k}_roller_{j}", pos=rc * Rr[:, 0],
                                xyaxes=[*Rr[:, 0], *Rr[:, 1]])
             roller.add("joint", name=f"wheel_{k}_roller_{j}", type="hinge", axis=[0, 1, 0],
-                       armature=ROLLER_ARMATURE, damping=ROLLER_DAMPING)
+                       damping=ROLLER_DAMPING)
             roller.add("inertial", pos=[0, 0, 0], mass=ROLLER_MASS, diaginertia=list(parts["roller_I"]))
             roller.add("geom", name=f"wheel_{k}_roller_{j}", type="ellipsoid", size=[rho, h, rho],
                        rgba=ROLLER_RGBA, density=0, contype=0, conaffinity=0)
@@ -250,6 +282,19 @@ def build_rollers_mjcf(params: Params, n_rollers: int = N_ROLLERS, roller_radius
                              solref=list(ROLLER_SOLREF), solimp=list(ROLLER_SOLIMP))
         root.actuator.add("motor", name=f"motor_{k}", joint=f"wheel_{k}", gear=[1.0],
                           ctrllimited=True, ctrlrange=[-plant.tau_limit, plant.tau_limit])  # Kugle App. O.2
+    if with_rotors:
+        # the motor rotor with the gear, coaxial with the shaft at the wheel centre, turning at n_gear times the
+        # wheel relative to the body (exact.py's rotor_i: the same mass and ASSUMED transverse inertia)
+        J_r = plant.J_m + plant.J_g
+        I_r = exact.element_inertia(J_r, [0.0, 0.0, 1.0])
+        for i, R in enumerate(_wheel_frames(plant)):
+            k = i + 1
+            rotor = body.add("body", name=f"rotor_{k}", pos=plant.wheel_centres[i], xyaxes=[*R[:, 0], *R[:, 1]])
+            rotor.add("joint", name=f"rotor_{k}", type="hinge", axis=[0, 0, 1])
+            rotor.add("inertial", pos=[0, 0, 0], mass=exact.ROTOR_MASS, fullinertia=_fullinertia(I_r))
+            root.equality.add("joint", name=f"gear_{k}", joint1=f"rotor_{k}", joint2=f"wheel_{k}",
+                              polycoef=[0.0, plant.n_gear, 0.0, 0.0, 0.0], solref=list(ROTOR_SOLREF),
+                              solimp=list(ROTOR_SOLIMP))
     return root
 
 
@@ -272,6 +317,28 @@ def wheel_qpos_index(model) -> list[int]:
 
 def wheel_qvel_index(model) -> list[int]:
     return [int(model.jnt_dofadr[model.joint(f"wheel_{k}").id]) for k in (1, 2, 3)]
+
+
+def has_rotors(model) -> bool:
+    import mujoco
+
+    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "rotor_1") >= 0
+
+
+def rotor_qpos_index(model) -> list[int]:
+    return [int(model.jnt_qposadr[model.joint(f"rotor_{k}").id]) for k in (1, 2, 3)]
+
+
+def rotor_qvel_index(model) -> list[int]:
+    return [int(model.jnt_dofadr[model.joint(f"rotor_{k}").id]) for k in (1, 2, 3)]
+
+
+def gear_error(model, qpos, qvel, plant: KuglePlant) -> tuple[np.ndarray, np.ndarray]:
+    """The soft gear coupling's residuals (phi - n theta [rad], phid - n thetad [rad/s]) of the three shafts; of a
+    trajectory too (qpos, qvel with samples along the first axis)."""
+    qpos, qvel = np.asarray(qpos, float), np.asarray(qvel, float)
+    return (qpos[..., rotor_qpos_index(model)] - plant.n_gear * qpos[..., wheel_qpos_index(model)],
+            qvel[..., rotor_qvel_index(model)] - plant.n_gear * qvel[..., wheel_qvel_index(model)])
 
 
 def body_quaternion(qpos) -> tuple[float, float, float, float]:
