@@ -54,3 +54,12 @@ def format_table(results: list[CheckResult]) -> str:
     lines.append("")
     lines.extend(f"- {r.name}: {r.why}" for r in results)
     return "\n".join(lines)
+
+
+def sorted_eigenvalues(A):
+    """Eigenvalues of ``A`` sorted by real part, descending (then by imaginary part); NaN entries (columns a model
+    cannot reach) taken as 0."""
+    import numpy as np
+
+    ev = np.linalg.eigvals(np.nan_to_num(np.asarray(A, dtype=float), nan=0.0))
+    return ev[np.lexsort((-ev.imag, -ev.real))]

@@ -155,6 +155,9 @@ class Experiment:
     title: str
     run: Callable[[], Outcome]
     slow: bool = False
+    #: the experiment this one repeats on another plant (the same claims in the same order), if any: the doc lists
+    #: the verdicts that change between the two
+    twin_of: str | None = None
 
 
 @dataclass
@@ -284,6 +287,8 @@ def outcome_summary(experiment: Experiment, outcome: Outcome, wall_time_s: float
         "wall_time_s": wall_time_s,
         "mujoco_version": mujoco.__version__,
     }
+    if experiment.twin_of is not None:
+        summary["twin_of"] = experiment.twin_of
     if substitute != Substitute():
         summary["substituted"] = {
             "controller": None if substitute.controller is None else (
@@ -379,6 +384,32 @@ def _cell(value) -> str:
     return _TINY.sub("<1e-9", text).replace("|", "\\|").replace("\n", " ")
 
 
+def changed_verdicts(summaries: Sequence[dict]) -> list[str]:
+    """The doc's lines listing, for every experiment repeated on another plant (``twin_of``), the claims whose
+    verdict differs between the two (claims are matched by position: a twin checks the same claims)."""
+    by_name = {s["experiment"]: s for s in summaries}
+    twins = [s for s in summaries if s.get("twin_of") in by_name]
+    if not twins:
+        return []
+    rows, unchanged = [], []
+    for twin in twins:
+        base = by_name[twin["twin_of"]]
+        changed = [(b, t) for b, t in zip(base["claims"], twin["claims"]) if b["verdict"] != t["verdict"]]
+        if not changed:
+            unchanged.append(twin["twin_of"])
+        for b, t in changed:
+            rows.append(f"| {base['experiment']} | {_cell(b['claim'])} | {_cell(b['measured'])} | "
+                        f"**{b['verdict']}** | {_cell(t['measured'])} | **{t['verdict']}** |")
+    lines = ["", "## Verdicts that change on another plant", "",
+             "Experiments repeated on another plant (`NAME-exact`: the Kugle's exact model, docs/errata.md K4) check",
+             "the same claims; these are the ones whose verdict changes."
+             + (f" Unchanged: {', '.join(unchanged)}." if unchanged else ""), ""]
+    if rows:
+        lines += ["| experiment | seed's claim | measured | verdict | measured on the twin | verdict on the twin |",
+                  "|---|---|---|---|---|---|", *rows]
+    return lines
+
+
 def markdown_report(summaries: Sequence[dict]) -> str:
     """docs/experiments.md from experiment summaries (in the order given): a count of verdicts, then per
     experiment one row per claim with the seed's claim, our measured value, the verdict and its reason. Wall
@@ -403,6 +434,7 @@ def markdown_report(summaries: Sequence[dict]) -> str:
         v = s["verdicts"]
         lines.append(f"| [{s['experiment']}](#{s['experiment'].replace('.', '')}) | {_cell(s['source'])} | "
                      f"{v[AGREES]} | {v[DIFFERS]} | {v[NOT_COMPARABLE]} |")
+    lines += changed_verdicts(summaries)
     for s in summaries:
         lines += ["", f"## {s['experiment']}", "", f"{_cell(s['source'])}: {_cell(s['title'])}.", "",
                   "| seed's claim | quantity | seed | measured | tolerance | verdict | reason |",

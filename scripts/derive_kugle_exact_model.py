@@ -72,14 +72,15 @@ ball's inertia is isotropic, so the ball's inertial force J_k d/dt(w_K) has no v
 
 For J_c = 0 the wheel term is J^T J_w thetaddot = J_w (r_k/r_w)^2 C^T C d/dt(w_rel) in the rows of the body's
 rotation relative to the ball: a constant inertia without velocity terms on that rotation, which is what the
-MuJoCo ``ideal`` model's armature on its body-ball joint is.
+MuJoCo ``thesis`` model's armature on its body-ball joint is.
 
 Checked here as exact polynomial identities (any point, on the unit sphere or not): the mass matrix read off the
 elimination equals the Hessian of T_c; Euler-Lagrange of T_c equals this model plus S; chid . S = 0; and
 chid . c = 1/2 chid^T Mdot chid (so T_c + V is conserved without input and friction). And at a seeded rational
 point, for J_c = 0, M equals the thesis's and the thesis's M chidd + c equals this model's plus S.
-``tests/test_kugle_exact_analytic.py`` holds the generated code against KugleAnalytic and the MuJoCo ``ideal``
-model; ``scripts/kugle_exact_report.py`` prints the two models' differences.
+``tests/test_kugle_exact_analytic.py`` holds the generated code against KugleAnalytic and the MuJoCo ``thesis``
+model; ``cubli-mj crosscheck kugle`` against the ``exact`` MuJoCo model and a Newton-Euler model, and
+``cubli-mj experiment kugle-exact-vs-thesis`` measures how far it is from the thesis's.
 """
 
 from __future__ import annotations

@@ -159,7 +159,7 @@ def test_the_file_says_what_plain_mujoco_lacks(lumped):
 def test_the_three_way_check_is_in_the_crosscheck_and_has_teeth(lumped):
     """``cubli-mj crosscheck kugle`` holds exact MuJoCo = corrected Ch. 5 = Newton-Euler at 300 moving states to
     1e-8 (measured 1.3e-13) and the energy to 1e-9 (5e-12), for both drivetrain settings, and the thesis MuJoCo
-    model = the thesis's energy by d'Alembert (6e-5, the contact); the same comparison with the cross term left
+    model = the thesis's energy by d'Alembert (7e-5, the contact); the same comparison with the cross term left
     out of the analytic model misses by far more than that."""
     from cubli_mj.robots.kugle import crosscheck, crosscheck_exact
     from cubli_mj.robots.kugle.exact_analytic import KugleExactAnalytic

@@ -1,6 +1,6 @@
 """The corrected Kugle model (Lagrange-d'Alembert on the omniwheel constraint, optional exact wheel energy):
 its generated module is up to date; without wheel inertia it is the thesis's model; without the cross term it is
-the MuJoCo ``ideal`` model (to the soft contact's precision) and differs from KugleAnalytic by exactly the
+the MuJoCo ``thesis`` model (to the soft contact's precision) and differs from KugleAnalytic by exactly the
 substitution force; energy is conserved and balances the motor power; the cross term's inertia is the closed form
 at upright."""
 
@@ -67,8 +67,8 @@ def test_without_wheel_inertia_it_is_the_thesis_model(P):
                                KugleAnalytic(P).accelerations(x, tau), rtol=1e-12, atol=1e-12)
 
 
-def test_without_the_cross_term_it_is_the_mujoco_ideal_model(params, P):
-    """The d'Alembert treatment of the thesis's energy is what the ideal model's armature is: at moving states
+def test_without_the_cross_term_it_is_the_mujoco_thesis_model(params, P):
+    """The d'Alembert treatment of the thesis's energy is what the thesis model's armature is: at moving states
     they agree to the soft contact's residual (~6e-5, as at static states), the thesis's model does not."""
     model = builder.compile_model(params)
     data = mujoco.MjData(model)

@@ -49,6 +49,8 @@ energy on the velocities that keep |q| constant), so its LDL^T factorization nee
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from cubli_mj import quaternion as quat
@@ -64,6 +66,19 @@ VEL = slice(6, 8)
 DQUAT = slice(8, 12)
 DCHI = slice(6, 12)
 STATE_NAMES = ("x", "y", "q0", "q1", "q2", "q3", "xd", "yd", "qd0", "qd1", "qd2", "qd3")
+
+
+def upright_state(dx=None) -> np.ndarray:
+    """The upright rest state (J.1) plus ``dx`` (12,) in the tangent coordinates x, y, q1..q3, xd, yd, qd1..qd3,
+    kept on the unit sphere: q0 = sqrt(1 - |q_vec|^2), qd0 = -q_vec . qd_vec / q0 (so that q.qd = 0); dx's q0 and
+    qd0 entries are overwritten. The points of the finite-difference linearizations of the MuJoCo models."""
+    x = np.zeros(12)
+    x[2] = 1.0
+    if dx is not None:
+        x += dx
+        x[2] = math.sqrt(1.0 - float(x[3:6] @ x[3:6]))
+        x[8] = -float(x[3:6] @ x[9:12]) / x[2]
+    return x
 
 
 def phi(q) -> np.ndarray:

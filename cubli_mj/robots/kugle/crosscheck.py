@@ -22,11 +22,11 @@ import mujoco
 import numpy as np
 
 from cubli_mj import quaternion as quat
-from cubli_mj.checks import CheckResult, match_poles
+from cubli_mj.checks import CheckResult, match_poles, sorted_eigenvalues
 from cubli_mj.integrate import rk4_step
 from cubli_mj.params import Params
 from cubli_mj.robots.kugle import builder, conventions
-from cubli_mj.robots.kugle.analytic import STATE_NAMES, KugleAnalytic
+from cubli_mj.robots.kugle.analytic import STATE_NAMES, KugleAnalytic, upright_state
 from cubli_mj.robots.kugle.plant import KuglePlant
 
 #: the parameters whose zeroing removes the wheels' inertia (J_ow, the rotor and the gear)
@@ -138,18 +138,6 @@ def thesis_B() -> np.ndarray:
     return B
 
 
-def _upright(plant: KuglePlant, dx=None) -> np.ndarray:
-    """The upright rest state plus ``dx`` in the tangent coordinates (x, y, q1..q3, xd, yd, qd1..qd3), kept on
-    the unit sphere (q0 = sqrt(1 - |q_vec|^2), qd0 = -q_vec . qd_vec / q0 so that q.qd = 0)."""
-    x = np.zeros(12)
-    x[2] = 1.0
-    if dx is not None:
-        x += dx
-        x[2] = math.sqrt(1.0 - float(x[3:6] @ x[3:6]))
-        x[8] = -float(x[3:6] @ x[9:12]) / x[2]
-    return x
-
-
 def mujoco_accelerations(plant: KuglePlant, model, data, x, tau) -> np.ndarray:
     """chidd of MuJoCo's qacc (through :func:`conventions.thesis_accelerations`) at the thesis state ``x``."""
     data.qpos[:], data.qvel[:] = builder.mujoco_state(plant, x)
@@ -174,10 +162,10 @@ def mujoco_linearization(params: Params, eps: float = FD_EPS) -> tuple[np.ndarra
     for j in (0, 1, 3, 4, 5, 6, 7, 9, 10, 11):
         d = np.zeros(12)
         d[j] = eps
-        A[6:, j] = (mujoco_accelerations(plant, model, data, _upright(plant, d), zero)
-                    - mujoco_accelerations(plant, model, data, _upright(plant, -d), zero)) / (2.0 * eps)
+        A[6:, j] = (mujoco_accelerations(plant, model, data, upright_state(d), zero)
+                    - mujoco_accelerations(plant, model, data, upright_state(-d), zero)) / (2.0 * eps)
     B = np.zeros((12, 3))
-    x0 = _upright(plant)
+    x0 = upright_state()
     for j in range(3):
         d = np.zeros(3)
         d[j] = FD_TORQUE
@@ -188,12 +176,6 @@ def mujoco_linearization(params: Params, eps: float = FD_EPS) -> tuple[np.ndarra
 
 def tangent_columns() -> list[int]:
     return [j for j in range(12) if j not in (2, 8)]
-
-
-def sorted_eigenvalues(A) -> np.ndarray:
-    """Eigenvalues sorted by real part, descending (NaN columns of MuJoCo's A taken as 0, see above)."""
-    ev = np.linalg.eigvals(np.nan_to_num(np.asarray(A, dtype=float), nan=0.0))
-    return ev[np.lexsort((-ev.imag, -ev.real))]
 
 
 def linearizations(params: Params) -> dict:

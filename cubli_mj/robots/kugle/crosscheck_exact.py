@@ -19,10 +19,10 @@ import mujoco
 import numpy as np
 
 from cubli_mj import quaternion as quat
-from cubli_mj.checks import CheckResult
+from cubli_mj.checks import CheckResult, sorted_eigenvalues
 from cubli_mj.params import Params
 from cubli_mj.robots.kugle import exact, newton_euler
-from cubli_mj.robots.kugle.analytic import KugleAnalytic
+from cubli_mj.robots.kugle.analytic import KugleAnalytic, upright_state
 from cubli_mj.robots.kugle.exact_analytic import KugleExactAnalytic
 from cubli_mj.robots.kugle.plant import KuglePlant
 
@@ -111,15 +111,14 @@ def thesis_model_is_dalembert(params: Params, n: int = 20, seed: int = 6) -> tup
     the corrected Ch. 5 without the cross term (the thesis's energy by Lagrange-d'Alembert) and against Ch. 5 as
     printed, at ``n`` moving states: (max |difference| to the corrected, to the printed, largest |chidd|)."""
     from cubli_mj.robots.kugle import builder, conventions
-    from cubli_mj.robots.kugle.crosscheck import random_states
 
     plant = KuglePlant.from_params(params)
     model = builder.compile_model(params)
     data = mujoco.MjData(model)
     corrected, printed = KugleExactAnalytic(plant, cross_term=False), KugleAnalytic(plant)
     worst_corrected = worst_printed = largest = 0.0
-    for x, tau, ball in random_states(printed, n, seed, speed=0.7):
-        data.qpos[:], data.qvel[:] = builder.mujoco_state(plant, x, ball)
+    for x, tau in moving_states(n, seed):
+        data.qpos[:], data.qvel[:] = builder.mujoco_state(plant, x)
         data.ctrl[:] = tau
         mujoco.mj_forward(model, data)
         a = conventions.thesis_accelerations(data.qpos, data.qvel, data.qacc)
@@ -134,8 +133,6 @@ def mujoco_linearization(params: Params, eps: float = 3e-4, torque_step: float =
     """(A, B) of the exact MuJoCo model at upright by central differences in the thesis's state (5.97), as
     :func:`cubli_mj.robots.kugle.crosscheck.mujoco_linearization` does for the thesis model (NaN in the q0, qd0
     columns, which no MuJoCo state reaches)."""
-    from cubli_mj.robots.kugle.crosscheck import _upright
-
     plant = KuglePlant.from_params(params)
     rotors = exact.drivetrain(params)
     model = exact.compile_xml(exact.to_xml(params))
@@ -152,19 +149,18 @@ def mujoco_linearization(params: Params, eps: float = 3e-4, torque_step: float =
     for j in (0, 1, 3, 4, 5, 6, 7, 9, 10, 11):
         d = np.zeros(12)
         d[j] = eps
-        A[6:, j] = (chidd(_upright(plant, d), zero) - chidd(_upright(plant, -d), zero)) / (2.0 * eps)
+        A[6:, j] = (chidd(upright_state(d), zero) - chidd(upright_state(-d), zero)) / (2.0 * eps)
     B = np.zeros((12, 3))
     for j in range(3):
         d = np.zeros(3)
         d[j] = torque_step
-        B[6:, j] = (chidd(_upright(plant), d) - chidd(_upright(plant), -d)) / (2.0 * torque_step)
+        B[6:, j] = (chidd(upright_state(), d) - chidd(upright_state(), -d)) / (2.0 * torque_step)
     return A, B
 
 
 def linearization_comparison(params: Params) -> dict:
     """At upright: the exact model's (A, B) (MuJoCo by finite differences and the corrected Ch. 5) beside the
     thesis's model (Ch. 5 as printed), with the poles and the yaw inertia of each: what the cross term changes."""
-    from cubli_mj.robots.kugle.crosscheck import sorted_eigenvalues
     from cubli_mj.robots.kugle.exact_analytic import yaw_inertia
 
     p = params.with_overrides({"model.variant": "exact"})
@@ -189,7 +185,7 @@ def run_all(params: Params) -> list[CheckResult]:
         "thesis MuJoCo model = Ch. 5 by Lagrange-d'Alembert (the thesis's energy) at 20 moving states",
         corrected, 2e-4, "1/s^2, m/s^2",
         "MuJoCo's armature is d'Alembert's treatment of the thesis's wheel energy; only the soft normal contact "
-        "separates them, as at rest (measured 6e-5). Ch. 5 as printed misses by its substitution force "
+        "separates them, as at rest (measured 7e-5). Ch. 5 as printed misses by its substitution force "
         "(docs/errata.md K4)", {"ch5_as_printed_max_difference": printed, "largest_acceleration": largest})]
     for rotors in (True, False):
         p = exact_params.with_overrides({"model.drivetrain": rotors})

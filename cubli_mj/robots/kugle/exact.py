@@ -125,7 +125,7 @@ def body_proper(plant: KuglePlant, drivetrain: bool, transverse_fraction: float 
         raise ParamError(f"{source}: [body] mass = {plant.M_b:g} kg does not exceed its wheels' and rotors' masses")
     p = (plant.M_b * plant.p_COM - sum(m * c for m, c, _ in elements)) / M
     J = plant.J_b + _shift(plant.M_b, plant.p_COM - p) - sum(I + _shift(m, c - p) for m, c, I in elements)
-    check_rigid_inertia(J, f"{source}: [body] inertia without the wheels' locked inertia (model.variant = 'exact')")
+    check_rigid_inertia(J, f"{source}: [body] inertia without the wheels' and rotors' locked inertia")
     return M, p, J
 
 

@@ -37,8 +37,10 @@ from cubli_mj.controllers.kugle.smc import (
     quaternion_from_euler,
 )
 from cubli_mj.disturbances import Disturbances, Push
+from cubli_mj.robots.kugle import crosscheck_exact
 from cubli_mj.robots.kugle.analytic import KugleAnalytic
 from cubli_mj.robots.kugle.conventions import OnThesisState
+from cubli_mj.robots.kugle.exact_analytic import KugleExactAnalytic, yaw_inertia
 from cubli_mj.robots.kugle.plant import KuglePlant
 from cubli_mj.robots.kugle.robot import ROBOT, variant
 
@@ -1226,6 +1228,168 @@ def region_of_attraction() -> ex.Outcome:
                                 "duration_s": ROA_DURATION_S}})
 
 
+# --- what the exact model changes (docs/errata.md K4) -------------------------------------------------------------
+#
+# The thesis's model of the omniwheels (the energy 1/2 J_w thetad^2 of their spin relative to the body, (5.37),
+# substituted into the Lagrangian before Euler-Lagrange) against the exact model (the spin includes the body's
+# rotation; d'Alembert), on the same parameters: the yaw inertia, the linearization's B and poles ((J.8), (J.14)),
+# the accelerations at moving states, and the divergence of 5 s trajectories under the SMC and under a fixed torque
+# profile. The plants are the MuJoCo models "thesis" and "exact" (with the geared rotors of models/kugle.toml); the
+# analytic numbers come from exact_analytic.py (cross-checked three ways against MuJoCo, crosscheck_exact.py).
+
+#: (J.14)'s unstable poles as printed [rad/s], (J.8)'s yaw row of B (all three entries) as printed
+THESIS_J14_UNSTABLE = (3.7484, 3.7442)
+THESIS_J8_YAW = -6.90
+MOVING_STATES = 300
+
+
+def _rpy_deg(qpos) -> np.ndarray:
+    return np.degrees([euler_from_quaternion(ROBOT.body_quaternion(q)) for q in qpos])
+
+
+def open_loop_divergence(torques, dt: float, duration: float) -> dict:
+    """The thesis MuJoCo model and the exact one from the same (10, -10, 10) deg start under the same torque
+    profile ``torques(t)`` (zero-order hold at the control period ``dt``), open loop: the body's roll, pitch, yaw
+    [deg] of each over time."""
+    from cubli_mj.sim import make
+
+    out = {}
+    for model in ("thesis", "exact"):
+        sim = make("kugle", controller=_Replay(torques, dt), overrides=[f"model.variant={model}"])
+        run = sim.run(duration, tilt_deg=START_DEG)
+        out[model] = (run.trajectory.t, _rpy_deg(run.trajectory.qpos), run)
+    return out
+
+
+class _Replay:
+    """A controller that plays back the torque rows ``torques[k]`` at its k-th tick (zero after the last)."""
+
+    name = "replayed torques"
+
+    def __init__(self, torques, dt: float):
+        self.torques, self.dt = np.asarray(torques, float), dt
+        self.k = 0
+
+    def reset(self) -> None:
+        self.k = 0
+
+    def __call__(self, t, qpos, qvel):
+        row = self.torques[self.k] if self.k < len(self.torques) else np.zeros(3)
+        self.k += 1
+        return row.tolist()
+
+
+def _first_time_beyond(t, a, b, limit_deg: float) -> float | None:
+    gap = np.abs(a - b).max(axis=1)
+    hit = np.nonzero(gap > limit_deg)[0]
+    return float(t[hit[0]]) if len(hit) else None
+
+
+def exact_against_thesis() -> ex.Outcome:
+    params = ex.base_params("kugle")  # the exact model, with the geared rotors of models/kugle.toml
+    plant = KuglePlant.from_params(params)
+    rotors = bool(params.model.drivetrain)
+    thesis, exact_model = KugleAnalytic(plant), KugleExactAnalytic(plant, drivetrain=rotors)
+    yaw_thesis, yaw_exact = yaw_inertia(thesis)[0], yaw_inertia(exact_model)[0]
+    (A_t, B_t), (A_x, B_x) = thesis.linearize(), exact_model.linearize()
+    poles_t = np.sort(np.linalg.eigvals(A_t).real)[::-1][:2]
+    poles_x = np.sort(np.linalg.eigvals(A_x).real)[::-1][:2]
+
+    # accelerations at moving states: exact against the thesis's model, and the substitution error alone
+    substitution = KugleExactAnalytic(plant, cross_term=False)
+    rel_exact, rel_subst = [], []
+    for x, tau in crosscheck_exact.moving_states(MOVING_STATES, seed=21):
+        a_t = thesis.accelerations(x, tau)
+        scale = float(np.abs(a_t).max())
+        rel_exact.append(float(np.abs(exact_model.accelerations(x, tau) - a_t).max()) / scale)
+        rel_subst.append(float(np.abs(substitution.accelerations(x, tau) - a_t).max()) / scale)
+    rel_exact, rel_subst = np.array(rel_exact), np.array(rel_subst)
+
+    # the SMC from Ch. 10's start on both plants (the controller built from the thesis's model either way)
+    on_thesis = scenario("smc", "zero", START_DEG, STEP_DURATION)
+    on_exact = on_plant("exact", lambda: scenario("smc", "zero", START_DEG, STEP_DURATION))()
+    gap = np.abs(on_exact.rpy - on_thesis.rpy)
+    # a fixed torque profile: the torques the SMC applied on the thesis model, played back open loop on both
+    dt = 1.0 / params.controller.rate_hz
+    ticks = on_thesis.traj.ctrl[::max(1, round(dt / (on_thesis.t[1] - on_thesis.t[0])))]
+    replay = open_loop_divergence(ticks, dt, STEP_DURATION)
+    t_rep, rpy_t, _ = replay["thesis"]
+    _, rpy_x, run_x = replay["exact"]
+    n = min(len(rpy_t), len(rpy_x))
+    apart_1 = _first_time_beyond(t_rep[:n], rpy_t[:n], rpy_x[:n], 1.0)
+
+    yaw_reason = ("the cross term J_c thetad (a.w_B) of the wheels' spin adds 3 J_c sin^2(alpha) r_k/r_w to the "
+                  "yaw inertia (docs/errata.md K4)")
+    claims = [
+        ex.close_to("(5.37): the wheels' kinetic energy is 1/2 J_w |thetad|^2 (their rotation relative to the body), "
+                    "so the robot's yaw inertia at rest is J_bz + 3/2 J_w (r_k/r_w)^2", "yaw inertia at rest, "
+                    "exact model [kg m^2]", yaw_thesis, yaw_exact, 0.01, relative=True, if_differs=yaw_reason,
+                    if_agrees="tolerance 1 %"),
+        ex.close_to("(J.8): the yaw row of B is -6.90 for every motor", "d(qdd3)/d(tau_i), exact model at "
+                    "upright [1/(kg m^2)]", THESIS_J8_YAW, float(B_x[11, 0]), 0.01, if_differs=yaw_reason,
+                    if_agrees="printed to two decimals: half a unit and Table 2.1's rounding of J_w"),
+        ex.close_to("(J.14): the open-loop unstable poles are 3.7484 and 3.7442 rad/s", "largest pole, exact model "
+                    "[rad/s]", THESIS_J14_UNSTABLE[0], float(poles_x[0]), 1e-3,
+                    if_differs="the cross term also couples tilt and wheels: the gravity entries of A fall by "
+                               f"{(1 - A_x[6, 4] / A_t[6, 4]) * 100:.2f} % (the thesis's model itself gives "
+                               f"{poles_t[0]:.5f}, 4e-4 from the print)",
+                    if_agrees="tolerance 1e-3: twice the thesis model's own distance from the print"),
+        ex.not_comparable("(no seed number) how much the accelerations of the two models differ at moving states",
+                          "max |chidd_exact - chidd_thesis| / max |chidd_thesis|: median, p95 (tilt <= 20 deg, "
+                          "rates ~1, yaw rate <= 2 rad/s, torques <= 1.6 N m)", None,
+                          [float(np.median(rel_exact)), float(np.percentile(rel_exact, 95))],
+                          f"{MOVING_STATES} states; the thesis's substitution error alone (d'Alembert with the "
+                          f"thesis's energy): median {np.median(rel_subst):.2g}, p95 "
+                          f"{np.percentile(rel_subst, 95):.2g}"),
+        ex.not_comparable("(no seed number) the SMC's Ch. 10 run on the exact plant", "max |roll, pitch, yaw "
+                          "difference| over 5 s [deg]; peak |yaw| thesis / exact [deg]", None,
+                          [float(gap.max()), float(np.abs(on_thesis.rpy[:, 2]).max()),
+                           float(np.abs(on_exact.rpy[:, 2]).max())],
+                          "the same controller (built from the thesis's model) from (10, -10, 10) deg at rest; "
+                          f"roll and pitch differ by at most {gap[:, :2].max():.2f} deg, the yaw by "
+                          f"{gap[:, 2].max():.2f} deg"),
+        ex.not_comparable("(no seed number) a fixed torque profile on both plants", "time until roll, pitch or "
+                          "yaw differ by 1 deg [s]", None, apart_1,
+                          "the SMC's torques on the thesis model played back open loop on both from the same "
+                          "start: the models part (the exact one " +
+                          ("falls" if run_x.summary["diverged"] else "does not fall") + " within 5 s)"),
+    ]
+    fig, axes = ex.figure(2, 2, "Kugle: the exact model against the thesis's (SMC from (10, -10, 10) deg; "
+                                "replayed torques)", row_height_in=2.8)
+    for k, name in enumerate(("roll", "pitch", "yaw")):
+        ax = axes[0][0] if k < 2 else axes[0][1]
+        ax.plot(on_thesis.t, on_thesis.rpy[:, k], label=f"{name}, thesis")
+        ax.plot(on_exact.t, on_exact.rpy[:, k], "--", label=f"{name}, exact")
+    for ax, title in ((axes[0][0], "roll, pitch under the SMC [deg]"), (axes[0][1], "yaw under the SMC [deg]")):
+        ax.set_title(title, fontsize="small")
+        ax.legend(fontsize="x-small")
+        ax.set_xlabel("t [s]")
+    ax = axes[1][0]
+    ax.semilogy(t_rep[:n], np.maximum(np.abs(rpy_t[:n] - rpy_x[:n]).max(axis=1), 1e-9))
+    ax.set_title("replayed torques, open loop: max |angle difference| [deg]", fontsize="small")
+    ax.set_xlabel("t [s]")
+    ax = axes[1][1]
+    ax.hist([rel_exact, rel_subst], bins=30, label=["exact vs thesis", "substitution error alone"])
+    ax.set_title(f"relative acceleration difference, {MOVING_STATES} moving states", fontsize="small")
+    ax.legend(fontsize="x-small")
+    details = {
+        "drivetrain": rotors, "yaw_inertia_kg_m2": {"thesis": yaw_thesis, "exact": yaw_exact},
+        "B_acceleration_rows": {"thesis": B_t[6:].tolist(), "exact": B_x[6:].tolist()},
+        "unstable_poles_rad_s": {"thesis_model": poles_t.tolist(), "exact": poles_x.tolist(),
+                                 "thesis_J14": list(THESIS_J14_UNSTABLE)},
+        "gravity_entries": {"thesis": [A_t[6, 4], A_t[7, 3], A_t[9, 3], A_t[10, 4]],
+                            "exact": [A_x[6, 4], A_x[7, 3], A_x[9, 3], A_x[10, 4]]},
+        "moving_state_relative_difference": {"exact_vs_thesis": {"median": float(np.median(rel_exact)),
+                                                                 "p95": float(np.percentile(rel_exact, 95))},
+                                             "substitution_only": {"median": float(np.median(rel_subst)),
+                                                                   "p95": float(np.percentile(rel_subst, 95))}},
+        "smc_max_difference_deg": {"roll_pitch": float(gap[:, :2].max()), "yaw": float(gap[:, 2].max())},
+        "replayed_torques_1_deg_apart_s": apart_1,
+    }
+    logged = [on_thesis.sim.logged, on_exact.sim.logged]
+    return ex.Outcome(claims, {"exact-vs-thesis": fig}, logged, details)
+
+
 EXPERIMENTS = [
     ex.Experiment("kugle-ch10-smc-step", "kugle", f"{SOURCE} §10.3, Figs. 10.2-10.4",
                   "SMC, zero reference from (10, -10, 10) deg", ch10_smc_step),
@@ -1250,3 +1414,12 @@ EXPERIMENTS = [
     ex.Experiment("kugle-region-of-attraction", "kugle", f"{SOURCE} §13.3",
                   "every controller's region of attraction from rest", region_of_attraction),
 ]
+
+#: every experiment again with the plant built as the exact model (the wheels' spin includes the body's rotation;
+#: the controllers still built from the thesis's model): what the real robot would do, claim by claim
+EXPERIMENTS += [ex.Experiment(f"{e.name}-exact", e.robot, e.source, f"{e.title}; on the exact plant",
+                              on_plant("exact", e.run), slow=e.slow, twin_of=e.name) for e in list(EXPERIMENTS)]
+EXPERIMENTS.append(
+    ex.Experiment("kugle-exact-vs-thesis", "kugle", f"{SOURCE} (5.37), (J.8), (J.14); docs/errata.md K4",
+                  "the exact omniwheel model against the thesis's: yaw inertia, B, poles, moving states, 5 s runs",
+                  exact_against_thesis))

@@ -151,7 +151,7 @@ class KugleSpec(RobotSpec):
         a = math.radians(tilt_deg)
         return variant(params).rest_state(params, quaternion_from_euler(a, -a, a))
 
-    # The variants' qpos have different lengths (thesis 11; exact 9, with the drivetrain 12; rollers 50), so a
+    # The variants' qpos have different lengths (thesis 11; exact 9, with the drivetrain 12; rollers 53, 56), so a
     # qpos alone tells which layout it is in: what the shared machinery calls without the parameters.
 
     @staticmethod
