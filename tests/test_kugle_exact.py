@@ -151,9 +151,21 @@ def test_energy_is_conserved_at_zero_torque_over_10_s(lumped, native):
 
 
 def test_the_file_says_what_plain_mujoco_lacks(lumped):
+    """models/generated/kugle.xml (the default exact model) loads in plain MuJoCo, which cannot express the
+    omniwheel constraint: the file says so at its top, and without the callback the wheels do slip."""
+    from cubli_mj.resources import model_file
+
     params, _, _ = lumped
-    xml = exact.to_xml(params)
-    assert xml.startswith("<!--") and "slip freely" in xml.split("-->")[0]
+    assert exact.to_xml(params).startswith("<!--")
+    path = model_file("generated/kugle.xml")
+    text = path.read_text()
+    assert text.startswith("<!--") and "slip freely" in text.split("-->")[0]
+    model = mujoco.MjModel.from_xml_path(str(path))
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    data.ctrl[:] = 1.0
+    mujoco.mj_step(model, data, 100)  # no constraint: the motors spin the wheels, the body barely reacts
+    assert np.abs(exact.residual(model, data)).max() > 1.0
 
 
 def test_the_three_way_check_is_in_the_crosscheck_and_has_teeth(lumped):
