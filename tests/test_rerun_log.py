@@ -358,8 +358,8 @@ def check_run(chunks, model, tr, series, root=""):
         np.testing.assert_allclose(torque[k], tr.ctrl[i, 0] * axis / s["torque_n_m_per_m"], atol=1e-6)
         np.testing.assert_allclose(t_origin[k], data.xpos[wheel], atol=1e-6)
         np.testing.assert_allclose(com[k], data.subtree_com[root_body], atol=1e-6)
-        if model.jnt_type[pivot_joint] == mujoco.mjtJoint.mjJNT_FREE:
-            point = data.subtree_com[root_body]  # free-floating: about the centre of mass
+        if model.jnt_type[pivot_joint] not in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_BALL):
+            point = data.subtree_com[root_body]  # free-floating or translating (the exact Kugle): about the COM
         else:
             point = data.xanchor[pivot_joint]
         expected = direct_angular_momentum(model, data, point) / s["angular_momentum_n_m_s_per_m"]
