@@ -14,7 +14,7 @@ import signal
 import sys
 from pathlib import Path
 
-from cubli_mj.fileio import OutputError, OutputFolder, atomic_path, check_writable_folder, show
+from cubli_mj.fileio import OutputError, OutputFolder, atomic_path, check_writable_folder, one_line, show
 from cubli_mj.params import ParamError
 from cubli_mj.resources import model_file
 
@@ -26,7 +26,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse, but a usage error is one line (and exit status 2)."""
 
     def error(self, message: str):
-        sys.stderr.write(f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        sys.stderr.write(f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
         raise SystemExit(EXIT_BAD_INPUT)
 
 
@@ -49,6 +49,50 @@ def _seed(text: str) -> int:
     return value
 
 
+def _path(text: str) -> Path:
+    """A path option's value: not empty (``Path("")`` would be the working directory)."""
+    if text == "":
+        raise argparse.ArgumentTypeError("an empty path; give a file or directory name")
+    return Path(text)
+
+
+def _name(text: str) -> str:
+    """A name option's value (--controller, --estimator): not empty or blank."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"{text!r}: an empty name; see --help for the names")
+    return text
+
+
+_UNITS = {"": 1, "k": 1e3, "m": 1e6, "g": 1e9, "t": 1e12}
+
+
+def _size(text: str) -> float:
+    """--max-output: bytes, or with a suffix k, M, G, T (powers of 1000, an optional B); ``none``: no limit."""
+    raw = text.strip().lower()
+    if raw in ("none", "inf", "unlimited"):
+        return math.inf
+    number = raw[:-1] if raw.endswith("b") else raw
+    unit = number[-1:] if number[-1:] in _UNITS else ""
+    try:
+        value = float(number[:-1] if unit else number) * _UNITS[unit]
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a size such as 500M, 2G or 1.5T, or none")
+    return value
+
+
+def _bytes(n: float) -> str:
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{n:.0f} B"
+
+
+#: the default of --max-output [bytes]: a 3,600 s Cubli run with its rerun log writes about 1.8 GB
+DEFAULT_MAX_OUTPUT = 2e9
+
+
 def _controller_help() -> str:
     return "; ".join(f"{r.name}: {', '.join(r.controllers)}" for r in _specs())
 
@@ -57,7 +101,8 @@ def _tilt_help() -> str:
     parts = []
     for r in _specs():
         starts = "".join(f", {c} {t:g}" for c, t in r.controller_start_tilt_deg.items())
-        parts.append(f"{r.name}: {r.tilt_meaning}, default {r.default_tilt_deg:g}{starts}")
+        parts.append(f"{r.name}: {r.tilt_meaning}, |DEG| < {r.tilt_range_deg:g} (and a start within "
+                     f"simulation.divergence_tilt_deg), default {r.default_tilt_deg:g}{starts}")
     return "; ".join(parts)
 
 
@@ -82,7 +127,7 @@ def _build_parser() -> argparse.ArgumentParser:
                        description="Run ROBOT under a controller from a tilted start. Writes DIR/summary.json, "
                                    "DIR/trajectory.npz and DIR/run.rrd (a rerun log; open it with `rerun DIR/run.rrd`).")
     s.add_argument("robot", help=f"robot name ({robots})")
-    s.add_argument("--controller", help="control law (default: the robot's first); " + _controller_help())
+    s.add_argument("--controller", type=_name, help="control law (default: the robot's first); " + _controller_help())
     s.add_argument("--duration", type=float, metavar="S",
                    help=f"simulated time [s] (default the robot's: {_duration_help()})")
     s.add_argument("--tilt", type=float, metavar="DEG",
@@ -90,11 +135,11 @@ def _build_parser() -> argparse.ArgumentParser:
                         f"start). {_tilt_help()}")
     s.add_argument("--seed", type=_seed, default=0, metavar="N",
                    help="seed of the run's random generator (noise, disturbances); same seed, same run (default 0)")
-    s.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
+    s.add_argument("--params", type=_path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
     s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a parameter, e.g. --set controller.alpha=0.3 --set friction.enabled=false "
                         "(repeatable; keys are section.key of the parameter file, units as there)")
-    s.add_argument("--estimator", default="none", metavar="NAME",
+    s.add_argument("--estimator", type=_name, default="none", metavar="NAME",
                    help="the controller acts on this estimator's state from the robot's sensors instead of the true "
                         f"state ({_estimator_help()}; default none); the logs show both")
     s.add_argument("--push", action="append", default=[], metavar="T:DUR:TX,TY,TZ",
@@ -106,8 +151,13 @@ def _build_parser() -> argparse.ArgumentParser:
     s.add_argument("--sensor-offset", metavar="RX,RY,RZ[:BX,BY,BZ]",
                    help=f"a misaligned attitude sensor ({', '.join(r.name for r in _specs() if r.attitude_is_pivot_ball)}): "
                         "body-frame rotation vector [deg] of the measured attitude, and optionally a rate bias [deg/s]")
-    s.add_argument("--out", type=Path, metavar="DIR", help="output directory (default runs/<robot>-<controller>)")
+    s.add_argument("--out", type=_path, metavar="DIR",
+                   help="output directory (default runs/<robot>-<controller>; a run of other inputs replacing the "
+                        "previous run there says so in its summary)")
     s.add_argument("--no-rerun", action="store_true", help="do not write run.rrd")
+    s.add_argument("--max-output", type=_size, default=DEFAULT_MAX_OUTPUT, metavar="SIZE",
+                   help="refuse a run whose files would exceed SIZE, estimated before it starts (e.g. 500M, 20G, "
+                        f"none; default {_bytes(DEFAULT_MAX_OUTPUT)})")
     s.add_argument("--no-plot", action="store_true", help="do not write plots.png (tilt, attitude error, rates, "
                                                           "wheel speeds and torques against time)")
 
@@ -117,8 +167,8 @@ def _build_parser() -> argparse.ArgumentParser:
     b.add_argument("robot", nargs="?", help=f"robot name ({robots})")
     b.add_argument("--all", action="store_true", help="regenerate models/generated/ for every robot")
     b.add_argument("--format", choices=("mjcf", "urdf"), default="mjcf", help="model format (default mjcf)")
-    b.add_argument("-o", "--output", type=Path, metavar="FILE", help="write here instead of stdout")
-    b.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
+    b.add_argument("-o", "--output", type=_path, metavar="FILE", help="write here instead of stdout")
+    b.add_argument("--params", type=_path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
     b.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
 
     for name, text in (("linearize", "open-loop A, B and eigenvalues at upright: MuJoCo, analytic and the seed"),
@@ -126,7 +176,7 @@ def _build_parser() -> argparse.ArgumentParser:
         c = sub.add_parser(name, help=text, description=text.capitalize() + ".")
         c.add_argument("robot", help=f"robot name ({robots})")
         c.add_argument("--json", action="store_true", help="print JSON instead of a table")
-        c.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
+        c.add_argument("--params", type=_path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
         c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
 
     q = sub.add_parser("lqr", help="the robot's LQR design: computed gains against the seed's, stability bounds",
@@ -135,14 +185,14 @@ def _build_parser() -> argparse.ArgumentParser:
                                    "of the wheel-speed feedback.")
     q.add_argument("robot", help="robot name (pendulum6dof)")
     q.add_argument("--json", action="store_true", help="print everything as JSON instead of the summary table")
-    q.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
+    q.add_argument("--params", type=_path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
     q.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
 
     k = sub.add_parser("bench", help="wall time of a controlled simulation against bare mj_step",
                        description="Time bare mj_step and the controlled simulation on the same model, side by "
                                    "side in one run, and report the overhead ratio and the realtime factor.")
     k.add_argument("robot", nargs="?", default="cubli", help=f"robot name ({robots}; default cubli)")
-    k.add_argument("--controller", help="control law (default: the robot's first)")
+    k.add_argument("--controller", type=_name, help="control law (default: the robot's first)")
     k.add_argument("--duration", type=float, default=10.0, metavar="S", help="simulated time per repeat [s]")
     k.add_argument("--repeats", type=int, default=3, metavar="N", help="repeats; the best is reported (default 3)")
     k.add_argument("--fleet", type=int, metavar="N",
@@ -151,7 +201,7 @@ def _build_parser() -> argparse.ArgumentParser:
     k.add_argument("--threads", type=int, default=0, metavar="T", help="with --fleet: MuJoCo's threads "
                                                                        "(default 0: one per CPU)")
     k.add_argument("--json", action="store_true", help="print JSON")
-    k.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
+    k.add_argument("--params", type=_path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
     k.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
 
     e = sub.add_parser("experiment", help="rerun one of the seeds' experiments: claims, verdicts, figures, run.rrd",
@@ -162,7 +212,7 @@ def _build_parser() -> argparse.ArgumentParser:
     e.add_argument("name", nargs="?", help="experiment name (see --list)")
     e.add_argument("--list", action="store_true", help="list the experiments with their sources and exit")
     e.add_argument("--json", action="store_true", help="with --list: print JSON")
-    e.add_argument("--out", type=Path, metavar="DIR", help="output directory (default runs/experiments/NAME)")
+    e.add_argument("--out", type=_path, metavar="DIR", help="output directory (default runs/experiments/NAME)")
 
     w = sub.add_parser("sweep", help="many runs from a sweep file on the fleet engine: a per-run table, the region "
                                      "of attraction", description="Run every start a sweep file declares (a grid "
@@ -173,8 +223,8 @@ def _build_parser() -> argparse.ArgumentParser:
                        "(DIR/worst_runs.rrd) and, last, DIR/summary.json. With --ray the chunks of runs are Ray "
                        "tasks, on a local Ray or on a cluster; the table is the same on every backend.")
     w.add_argument("robot", help=f"robot name ({robots})")
-    w.add_argument("spec", type=Path, metavar="SPEC.toml", help="the sweep file")
-    w.add_argument("--out", type=Path, metavar="DIR", help="output directory (default runs/sweeps/<file stem>)")
+    w.add_argument("spec", type=_path, metavar="SPEC.toml", help="the sweep file")
+    w.add_argument("--out", type=_path, metavar="DIR", help="output directory (default runs/sweeps/<file stem>)")
     w.add_argument("--threads", type=int, default=0, metavar="N",
                    help="MuJoCo's threads (default 0: one per CPU); with --ray, per worker (default 1)")
     w.add_argument("--worst", type=int, default=5, metavar="K", help="re-simulate the K worst runs on the single "
@@ -185,12 +235,12 @@ def _build_parser() -> argparse.ArgumentParser:
                         "auto), on that running cluster")
     w.add_argument("--workers", type=int, metavar="W", help="with --ray and no ADDRESS: the local Ray's workers, "
                                                             "each on --threads threads (default: the CPUs / threads)")
-    w.add_argument("--params", type=Path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
+    w.add_argument("--params", type=_path, metavar="FILE", help="parameter file (default models/<robot>.toml)")
 
     v = sub.add_parser("view", help="open a saved run's run.rrd in the rerun viewer (or say how)",
                        description="Open DIR/run.rrd (a simulate or experiment output directory, or an .rrd file) "
                                    "in the rerun viewer; on a machine without a display, print how to open it.")
-    v.add_argument("dir", type=Path, metavar="DIR", help="run directory or .rrd file")
+    v.add_argument("dir", type=_path, metavar="DIR", help="run directory or .rrd file")
     return p
 
 
@@ -202,7 +252,7 @@ def _load(args):
     return robot, load_params(args.robot, getattr(args, "params", None), args.set)
 
 
-def _print_summary(s: dict, out: Path | None, written: list[str]) -> None:
+def _print_summary(s: dict, out: Path | None, written: list[str], replaced: str | None = None) -> None:
     settle = "never" if s["settling_time_s"] is None else f"{s['settling_time_s']:.3f} s"
     lines = [
         f"{s['robot']} / {s['controller']}: {s['simulated_s']:.2f} s simulated"
@@ -217,7 +267,10 @@ def _print_summary(s: dict, out: Path | None, written: list[str]) -> None:
         f"  diverged      {'YES' if s['diverged'] else 'no'}",
     ]
     if out is not None:
-        lines.append(f"  written       {out}/: {', '.join(written)}")
+        lines.append(f"  written       {show(out)}: {', '.join(written)}")
+    if replaced:
+        lines.append(f"  replaced      the previous run of other inputs in this default folder ({replaced}); "
+                     "--out DIR keeps runs apart")
     print("\n".join(lines))
 
 
@@ -238,20 +291,71 @@ def _disturbances(args):
                         tuple(parse_motor_offset(m) for m in args.motor_offset), sensor)
 
 
+def _check_rerun(what: str) -> None:
+    """Refuse, before anything runs, a command that must write run.rrd where rerun logging is disabled."""
+    from cubli_mj import rerun_log
+
+    if not rerun_log.logging_enabled():
+        raise ParamError(f"RERUN={os.environ.get('RERUN', '')!r} in the environment disables rerun logging, so "
+                         f"run.rrd cannot be written: unset RERUN{what}")
+
+
+#: the inputs of a run that make two runs different runs (summary.json keys)
+RUN_INPUTS = ("duration_s", "requested_tilt_deg", "seed", "params_file", "overrides", "estimator", "disturbances")
+
+
+def _previous_inputs(out: Path) -> dict | None:
+    """The inputs of the run this project last wrote into ``out`` (None if none, or not a simulate run)."""
+    from cubli_mj.fileio import read_manifest
+
+    if "summary.json" not in read_manifest(out):
+        return None
+    try:
+        previous = json.loads((out / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(previous, dict) or "robot" not in previous or "experiment" in previous:
+        return None
+    return {k: previous.get(k) for k in RUN_INPUTS}
+
+
 def cmd_simulate(args) -> int:
+    from cubli_mj.run import expected_output_bytes
     from cubli_mj.sim import make
 
     sim = make(args.robot, controller=args.controller, estimator=args.estimator, params=args.params,
                overrides=args.set)
     disturbances = _disturbances(args)
-    out = args.out if args.out is not None else Path("runs") / f"{sim.robot.name}-{sim.controller_name}"
+    default_out = args.out is None
+    out = Path("runs") / f"{sim.robot.name}-{sim.controller_name}" if default_out else args.out
+    # every input is checked before the first step and before anything is created
+    sim.reset(args.tilt, seed=args.seed, disturbances=disturbances)  # the tilt, the disturbances on this model
+    duration = sim.robot.default_duration_s if args.duration is None else args.duration
+    if not (math.isfinite(duration) and duration > 0):
+        raise ParamError(f"--duration {args.duration}: must be a finite number of seconds > 0")
+    sizes = expected_output_bytes(sim, duration, rerun=not args.no_rerun, plot=not args.no_plot)
+    total = sum(sizes.values())
+    if total > args.max_output:
+        files = ", ".join(f"{name} {_bytes(size)}" for name, size in sizes.items())
+        raise ParamError(f"--duration {duration:g}: the run's files would take about {_bytes(total)} ({files}), "
+                         f"beyond --max-output {_bytes(args.max_output)}; pass --max-output "
+                         f"{math.ceil(total / 1e9 * 1.1)}G to allow it (or --no-rerun, a shorter --duration, a lower "
+                         "--set simulation.record_rate_hz)")
+    if not args.no_rerun:
+        _check_rerun(" or pass --no-rerun")
     check_writable_folder(out)
-    sim.initial_state(args.tilt)  # a bad --tilt fails before any directory is made
+    previous = _previous_inputs(out) if default_out and out.is_dir() else None
     _STATE["output"] = folder = OutputFolder(out)
     with folder:  # locked for the whole run: a second process on it is refused
-        run = sim.run(args.duration, tilt_deg=args.tilt, seed=args.seed, disturbances=disturbances, progress=True)
+        run = sim.run(duration, tilt_deg=args.tilt, seed=args.seed, disturbances=disturbances, progress=True,
+                      record_to=folder.staging / "spool")
         written = run.save(folder, rerun=not args.no_rerun, plot=not args.no_plot)
-    _print_summary(run.summary, out, written)
+    replaced = None
+    if previous is not None:
+        changed = [f"{k} {previous[k]!r} -> {run.summary.get(k)!r}" for k in RUN_INPUTS
+                   if previous[k] != run.summary.get(k)]
+        replaced = "; ".join(changed) or None
+    _print_summary(run.summary, out, written, replaced)
     return EXIT_FAILED if run.summary["diverged"] else EXIT_OK
 
 
@@ -320,12 +424,20 @@ def cmd_lqr(args) -> int:
     return EXIT_OK
 
 
+#: the longest simulation a benchmark repeat may time [s] (kept in memory, timed more than once)
+BENCH_MAX_DURATION_S = 3600.0
+
+
 def cmd_bench(args) -> int:
     from cubli_mj import bench
 
     robot, params = _load(args)
     if not (math.isfinite(args.duration) and args.duration > 0) or args.repeats < 1:
         raise ParamError("bench: --duration must be > 0 s and --repeats >= 1")
+    if args.duration > BENCH_MAX_DURATION_S or args.repeats > 100:
+        raise ParamError(f"bench --duration {args.duration:g} --repeats {args.repeats}: at most "
+                         f"{BENCH_MAX_DURATION_S:g} s per repeat and 100 repeats (a timing needs seconds; "
+                         "cubli-mj simulate runs long simulations)")
     controller = args.controller or robot.controllers[0]
     robot.check_controller(controller)
     if args.fleet is not None:
@@ -363,12 +475,13 @@ def cmd_experiment(args) -> int:
         raise ParamError("experiment needs a NAME (or --list)")
     experiments.get_experiment(args.name)  # a bad name fails before any directory is made
     out = args.out if args.out is not None else Path("runs") / "experiments" / args.name
+    _check_rerun(" (an experiment always writes its run.rrd)")
     check_writable_folder(out)
     _STATE["output"] = folder = OutputFolder(out)
     with folder:
         summary, written = experiments.run_experiment(args.name, folder)
     print(experiments.format_summary(summary))
-    print(f"  written  {out}/: {', '.join(written)}")
+    print(f"  written  {show(out)}: {', '.join(written)}")
     return EXIT_OK
 
 
@@ -465,14 +578,14 @@ def main(argv=None) -> int:
             args = _build_parser().parse_args(argv)
             code = COMMANDS[args.command](args)
         except (ParamError, OutputError) as exc:
-            sys.stderr.write(f"cubli-mj: error: {exc}\n")
+            sys.stderr.write(f"cubli-mj: error: {one_line(str(exc))}\n")
             code = EXIT_BAD_INPUT
         except BrokenPipeError:  # the output was piped into something that stopped reading (| head)
             sys.stdout = open(os.devnull, "w")
             code = EXIT_OK
         except OSError as exc:  # a file that cannot be read or written (the disk filled up, permissions)
             name = f" {show(exc.filename)}:" if exc.filename else ""
-            sys.stderr.write(f"cubli-mj: error:{name} {exc.strerror or exc}\n")
+            sys.stderr.write(f"cubli-mj: error:{name} {one_line(str(exc.strerror or exc))}\n")
             code = EXIT_BAD_INPUT
         if program:
             _shut_down_rerun()

@@ -42,6 +42,12 @@ def show(path) -> str:
     return repr(os.fspath(path))
 
 
+def one_line(text: str) -> str:
+    """``text`` with every newline and other control character escaped (``\\n``), so that a message that quotes
+    a value (a path with a newline, say) stays on one line."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def shell_quote(path) -> str:
     """``path`` as one shell word that is safe to paste: shlex quoting, or bash's ``$'...'`` when it holds a
     newline or another control character (which shlex would leave raw)."""

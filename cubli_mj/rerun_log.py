@@ -68,7 +68,7 @@ import uuid
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Iterable, Sequence
 
 import mujoco
 import numpy as np
@@ -116,6 +116,20 @@ class LoggedRun:
     trajectory: Trajectory
     series: dict[str, dict[str, np.ndarray]]
 
+    def chunks(self) -> Iterable[tuple[Trajectory, dict]]:
+        return [(self.trajectory, self.series)]
+
+
+@dataclass
+class ChunkedRun:
+    """One simulation to log chunk by chunk, so that memory stays flat however long the run: ``chunks()``
+    yields (trajectory chunk, its plot panels) in time order and can be called more than once (the scene's
+    arrow scales need a first pass over the whole run)."""
+
+    label: str
+    model: mujoco.MjModel
+    chunks: Callable[[], Iterable[tuple[Trajectory, dict]]]
+
 
 def write_rrd(
     path: str | os.PathLike,
@@ -149,24 +163,61 @@ def write_runs_rrd(path: str | os.PathLike, runs: Sequence[LoggedRun], title: st
         raise ValueError(f"runs logged together need distinct, non-empty labels; got {[r.label for r in runs]}")
     prepared = []
     for run, root in zip(runs, roots):
-        t = np.asarray(run.trajectory.t, dtype=float)
-        prepared.append((run, root, t, _panels(run.series, len(t))))
+        first, series = next(iter(run.chunks()))  # the panels' names, and their check, before anything is written
+        prepared.append((run, root, _panels(series, len(first.t))))
     recording = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
     if not recording.is_enabled():
         raise RuntimeError(f"rerun logging is disabled (RERUN environment variable), cannot write {path}")
-    views = [_run_view(run.label or title, root, panels) for run, root, _, panels in prepared]
+    views = [_run_view(run.label or title, root, panels) for run, root, panels in prepared]
     layout = views[0] if len(views) == 1 else rrb.Tabs(*views)
     with atomic_path(path) as partial:
         recording.save(partial, default_blueprint=rrb.Blueprint(layout, rrb.TimePanel(timeline=TIMELINE)))
         try:
             recording.send_recording_name(title)
-            for run, root, t, panels in prepared:
-                _log_scene(recording, run.model, t, np.asarray(run.trajectory.qpos, dtype=float), root)
-                _log_vectors(recording, run.model, run.trajectory, root)
-                _log_series(recording, t, panels, root)
+            for run, root, _ in prepared:
+                _log_run(recording, run, root)
             recording.flush()
         finally:
             recording.disconnect()
+
+
+def logging_enabled() -> bool:
+    """Whether rerun can write a recording here: the ``RERUN`` environment variable read as the rerun SDK reads
+    it (``off``, ``0``, ``false`` disable it), without making a recording stream (a disabled one
+    complains on stderr when it goes)."""
+    return os.environ.get("RERUN", "").strip().lower() not in ("off", "0", "false")
+
+
+def _log_run(recording: rr.RecordingStream, run, root: str) -> None:
+    """One run: the static scene, then chunk by chunk the bodies' poses and the vectors at the 3D frames and
+    every sample of the plot panels; the arrows' scales come from a first pass over the frames."""
+    model = run.model
+    _log_static_scene(recording, model, root)
+    draw_vectors = model.nbody >= 2
+    if draw_vectors:
+        full = {"torque": 0.0, "angular_momentum": 0.0, "gravity": 0.0}
+        picker = _FramePicker()
+        for part, _ in run.chunks():
+            frames = picker.pick(np.asarray(part.t, dtype=float))
+            if len(frames):
+                v = _vectors_at(model, part, frames)
+                for name, values in (("torque", v.torque), ("angular_momentum", v.angular_momentum),
+                                     ("gravity", v.gravity)):
+                    full[name] = max(full[name], float(np.linalg.norm(values, axis=-1).max(initial=0.0)))
+        scales = _scales(model, full)
+        _log_vector_styles(recording, model, scales, root)
+    picker = _FramePicker()
+    styled = False
+    for part, series in run.chunks():
+        t = np.asarray(part.t, dtype=float)
+        frames = picker.pick(t)
+        if len(frames):
+            _log_poses(recording, model, t[frames], np.asarray(part.qpos, dtype=float)[frames], root)
+            if draw_vectors:
+                _log_vector_frames(recording, model, t[frames], _vectors_at(model, part, frames), scales, root)
+        _log_series(recording, t, _panels(series, len(t)), root, styles=not styled)
+        styled = True
+        recording.flush()  # keep rerun's queue short: memory stays flat
 
 
 def _root(label: str) -> str:
@@ -183,6 +234,25 @@ def frame_indices(t: np.ndarray, max_fps: float = MAX_SCENE_FPS) -> np.ndarray:
         return np.zeros(0, dtype=int)
     bins = np.floor((t - t[0]) * max_fps)
     return np.flatnonzero(np.diff(bins, prepend=-1.0) > 0)
+
+
+class _FramePicker:
+    """:func:`frame_indices` across chunks: the first sample in each ``1/max_fps`` interval of the whole run."""
+
+    def __init__(self, max_fps: float = MAX_SCENE_FPS):
+        self.max_fps = max_fps
+        self.t0 = None
+        self.last_bin = -1.0
+
+    def pick(self, t: np.ndarray) -> np.ndarray:
+        if t.size == 0:
+            return np.zeros(0, dtype=int)
+        if self.t0 is None:
+            self.t0 = float(t[0])
+        bins = np.floor((t - self.t0) * self.max_fps)
+        frames = np.flatnonzero(np.diff(bins, prepend=self.last_bin) > 0)
+        self.last_bin = float(bins[-1])
+        return frames
 
 
 def slug(panel: str) -> str:
@@ -250,35 +320,42 @@ def _name(kind: str, name: str, index: int) -> str:
     return rr.escape_entity_path_part(name or f"{kind}_{index}")
 
 
-def _log_scene(recording: rr.RecordingStream, model: mujoco.MjModel, t: np.ndarray, qpos: np.ndarray,
-               root: str = "") -> None:
-    """The static geoms, then every body's world pose at the frames of :func:`frame_indices`."""
+def _body_entities(model: mujoco.MjModel, root: str) -> list[str]:
+    """The entity of each body's geoms, by body id; the world body's geoms go under WORLD_GEOMS_ENTITY."""
+    return [root + WORLD_GEOMS_ENTITY] + [f"{root}world/{_name('body', model.body(b).name, b)}"
+                                         for b in range(1, model.nbody)]
+
+
+def _log_static_scene(recording: rr.RecordingStream, model: mujoco.MjModel, root: str = "") -> None:
+    """The view coordinates and the static geoms, each posed in its body."""
     recording.log(f"{root}world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    # entity of each body's geoms, by body id; the world body's geoms go under WORLD_GEOMS_ENTITY
-    bodies = [root + WORLD_GEOMS_ENTITY] + [f"{root}world/{_name('body', model.body(b).name, b)}"
-                                           for b in range(1, model.nbody)]
+    bodies = _body_entities(model, root)
     for g in range(model.ngeom):
         if model.geom_group[g] >= FIRST_HIDDEN_GEOM_GROUP:
             continue
         shape = _shape(model, g)
         if shape is None:
             warnings.warn(f"rerun log: geom {model.geom(g).name or g!r} of type "
-                          f"{mujoco.mjtGeom(model.geom_type[g]).name} is not drawn", stacklevel=3)
+                          f"{mujoco.mjtGeom(model.geom_type[g]).name} is not drawn", stacklevel=4)
             continue
         pose = rr.Transform3D(translation=model.geom_pos[g], quaternion=_xyzw(model.geom_quat[g]))
         entity = f"{bodies[model.geom_bodyid[g]]}/{_name('geom', model.geom(g).name, g)}"
         recording.log(entity, pose, shape, static=True)
 
-    frames = frame_indices(t)
+
+def _log_poses(recording: rr.RecordingStream, model: mujoco.MjModel, t: np.ndarray, qpos: np.ndarray,
+               root: str = "") -> None:
+    """Every body's world pose (MuJoCo's forward kinematics of ``qpos``) at the frame times ``t``."""
+    bodies = _body_entities(model, root)
     data = mujoco.MjData(model)
-    xpos = np.empty((len(frames), model.nbody, 3))
-    xquat = np.empty((len(frames), model.nbody, 4))
-    for k, i in enumerate(frames):
-        data.qpos[:] = qpos[i]
+    xpos = np.empty((len(t), model.nbody, 3))
+    xquat = np.empty((len(t), model.nbody, 4))
+    for k in range(len(t)):
+        data.qpos[:] = qpos[k]
         mujoco.mj_kinematics(model, data)
         xpos[k] = data.xpos
         xquat[k] = data.xquat
-    times = rr.TimeColumn(TIMELINE, duration=t[frames])
+    times = rr.TimeColumn(TIMELINE, duration=t)
     for b in range(1, model.nbody):
         recording.send_columns(
             bodies[b], indexes=[times],
@@ -368,30 +445,37 @@ def _nice_ceil(x: float) -> float:
 def vector_scales(model: mujoco.MjModel, vectors: SceneVectors) -> dict[str, float]:
     """The arrows' scales (quantity per metre of arrow): ``torque`` [N m/m], ``angular_momentum`` [N m s/m] and
     ``gravity`` [N/m] (see the module docstring)."""
+    norms = {name: float(np.linalg.norm(values, axis=-1).max(initial=0.0)) for name, values in
+             (("torque", vectors.torque), ("angular_momentum", vectors.angular_momentum), ("gravity", vectors.gravity))}
+    return _scales(model, norms)
+
+
+def _scales(model: mujoco.MjModel, full: dict[str, float]) -> dict[str, float]:
+    """:func:`vector_scales` from the full-scale values (the largest norms over the run's frames)."""
     length = VECTOR_LENGTH_FRACTION * (model.stat.extent if model.stat.extent > 0 else 1.0)
-    full_torque = float(np.linalg.norm(vectors.torque, axis=-1).max(initial=0.0))
-    limited = [a for a in vectors.torque_actuators if model.actuator_ctrllimited[a]]
-    if full_torque == 0.0 and limited:  # no torque in the run: the actuators' range
-        full_torque = max(np.abs(model.actuator_ctrlrange[a]).max() * np.linalg.norm(model.actuator_gear[a, :3])
-                          for a in limited)
-    full = {"torque": full_torque,
-            "angular_momentum": float(np.linalg.norm(vectors.angular_momentum, axis=-1).max(initial=0.0)),
-            "gravity": float(np.linalg.norm(vectors.gravity, axis=-1).max(initial=0.0))}
+    full = dict(full)
+    limited = [a for a in _torque_actuators(model) if model.actuator_ctrllimited[a]]
+    if full["torque"] == 0.0 and limited:  # no torque in the run: the actuators' range
+        full["torque"] = max(np.abs(model.actuator_ctrlrange[a]).max() * np.linalg.norm(model.actuator_gear[a, :3])
+                             for a in limited)
     return {name: _nice_ceil(value / length) if value > 0 else 1.0 for name, value in full.items()}
 
 
-def _log_vectors(recording: rr.RecordingStream, model: mujoco.MjModel, trajectory: Trajectory,
-                 root: str = "") -> None:
-    """The torque, angular momentum and gravity arrows and the centre of mass at the frames of
-    :func:`frame_indices`, and their scales (static)."""
-    t = np.asarray(trajectory.t, dtype=float)
-    frames = frame_indices(t)
-    if model.nbody < 2 or len(frames) == 0:
-        return
-    vectors = scene_vectors(model, np.asarray(trajectory.qpos, dtype=float)[frames],
-                            np.asarray(trajectory.qvel, dtype=float)[frames],
-                            np.asarray(trajectory.ctrl, dtype=float).reshape(len(t), model.nu)[frames])
-    scales = vector_scales(model, vectors)
+def _vectors_at(model: mujoco.MjModel, part: Trajectory, frames: np.ndarray) -> SceneVectors:
+    return scene_vectors(model, np.asarray(part.qpos, dtype=float)[frames], np.asarray(part.qvel, dtype=float)[frames],
+                         np.asarray(part.ctrl, dtype=float).reshape(len(part.t), model.nu)[frames])
+
+
+def _arrows(model: mujoco.MjModel):
+    """(entity name, label, colour) of each arrow: the torque actuators', then L and m g."""
+    out = [(f"torque_{n + 1}", model.actuator(a).name or f"actuator {a}", _TORQUE_COLORS[n % len(_TORQUE_COLORS)])
+           for n, a in enumerate(_torque_actuators(model))]
+    return out + [("angular_momentum", "L", _MOMENTUM_COLOR), ("gravity", "m g", _GRAVITY_COLOR)]
+
+
+def _log_vector_styles(recording: rr.RecordingStream, model: mujoco.MjModel, scales: dict[str, float],
+                       root: str = "") -> None:
+    """The arrows' scales, colours, radii and labels and the centre of mass's point style (static)."""
     base = f"{root}{VECTORS_ENTITY}"
     recording.log(f"{base}/scales", rr.TextDocument(
         "Arrow scales (quantity per metre of arrow):\n\n"
@@ -401,19 +485,25 @@ def _log_vectors(recording: rr.RecordingStream, model: mujoco.MjModel, trajector
         rr.AnyValues(torque_n_m_per_m=scales["torque"], angular_momentum_n_m_s_per_m=scales["angular_momentum"],
                      gravity_n_per_m=scales["gravity"]), static=True)
     radius = 0.01 * (model.stat.extent if model.stat.extent > 0 else 1.0)
-    times = rr.TimeColumn(TIMELINE, duration=t[frames])
-    arrows = [(f"torque_{n + 1}", model.actuator(a).name or f"actuator {a}", _TORQUE_COLORS[n % len(_TORQUE_COLORS)],
-               vectors.torque_origin[:, n], vectors.torque[:, n] / scales["torque"])
-              for n, a in enumerate(vectors.torque_actuators)]
-    arrows += [("angular_momentum", "L", _MOMENTUM_COLOR, vectors.pivot,
-                vectors.angular_momentum / scales["angular_momentum"]),
-               ("gravity", "m g", _GRAVITY_COLOR, vectors.com, vectors.gravity / scales["gravity"])]
-    for name, label, color, origins, arrow in arrows:
-        entity = f"{base}/{name}"
-        recording.log(entity, rr.Arrows3D.from_fields(colors=[color], radii=[radius], labels=[label]), static=True)
-        recording.send_columns(entity, indexes=[times], columns=rr.Arrows3D.columns(origins=origins, vectors=arrow))
+    for name, label, color in _arrows(model):
+        recording.log(f"{base}/{name}", rr.Arrows3D.from_fields(colors=[color], radii=[radius], labels=[label]),
+                      static=True)
     recording.log(f"{base}/com", rr.Points3D.from_fields(colors=[_COM_COLOR], radii=[2.0 * radius],
                                                         labels=["centre of mass"]), static=True)
+
+
+def _log_vector_frames(recording: rr.RecordingStream, model: mujoco.MjModel, t: np.ndarray, vectors: SceneVectors,
+                       scales: dict[str, float], root: str = "") -> None:
+    """The arrows and the centre of mass at the frame times ``t``."""
+    base = f"{root}{VECTORS_ENTITY}"
+    times = rr.TimeColumn(TIMELINE, duration=t)
+    data = [(vectors.torque_origin[:, n], vectors.torque[:, n] / scales["torque"])
+            for n in range(len(vectors.torque_actuators))]
+    data += [(vectors.pivot, vectors.angular_momentum / scales["angular_momentum"]),
+             (vectors.com, vectors.gravity / scales["gravity"])]
+    for (name, _, _), (origins, arrow) in zip(_arrows(model), data):
+        recording.send_columns(f"{base}/{name}", indexes=[times],
+                               columns=rr.Arrows3D.columns(origins=origins, vectors=arrow))
     recording.send_columns(f"{base}/com", indexes=[times], columns=rr.Points3D.columns(positions=vectors.com))
 
 
@@ -446,11 +536,12 @@ def _shape(model: mujoco.MjModel, g: int):
 
 
 def _log_series(recording: rr.RecordingStream, t: np.ndarray, panels: dict[str, tuple[str, dict]],
-                root: str = "") -> None:
-    """Each line of each panel as one column of scalars over every sample."""
+                root: str = "", styles: bool = True) -> None:
+    """Each line of each panel as one column of scalars over every sample (and, with ``styles``, its name)."""
     times = rr.TimeColumn(TIMELINE, duration=t)
     for key, (_, lines) in panels.items():
         for line, values in lines.items():
             entity = f"{root}plots/{key}/{rr.escape_entity_path_part(line)}"
-            recording.log(entity, rr.SeriesLines(names=line), static=True)
+            if styles:
+                recording.log(entity, rr.SeriesLines(names=line), static=True)
             recording.send_columns(entity, indexes=[times], columns=rr.Scalars.columns(scalars=values))

@@ -47,6 +47,9 @@ class RobotSpec(abc.ABC):
     #: initial tilt of a run when none is given [deg], and what a tilt means for this robot (for ``--help``)
     default_tilt_deg: float = 10.0
     tilt_meaning: str = ""
+    #: ``--tilt`` must lie strictly within +-this [deg]: beyond it the start wraps round to a smaller tilt (Euler
+    #: angles: pitch in (-90, 90) deg; a rotation about one axis: (-180, 180) deg)
+    tilt_range_deg: float = 90.0
     #: controllers that cannot recover from ``default_tilt_deg``: the start [deg] each needs instead
     controller_start_tilt_deg: Mapping[str, float] = {}
     #: joint-space layout, documented in ``conventions.py``

@@ -19,7 +19,7 @@ import numpy as np
 
 from cubli_mj.params import ParamError, Params, parse_override
 from cubli_mj.robots import get_robot
-from cubli_mj.run import Run, add_run_details, controller_name, summarize
+from cubli_mj.run import Run, TrajectorySpool, add_run_details, controller_name, summarize
 
 
 def resolve_params(robot, params: Params | str | Path | Mapping | None, overrides: Sequence[str] = ()) -> Params:
@@ -126,6 +126,9 @@ class Sim:
         tilt = self.robot.start_tilt_deg(self.controller_name) if tilt_deg is None else tilt_deg
         if not math.isfinite(tilt):
             raise ParamError(f"--tilt {tilt}: must be a finite angle in degrees")
+        if abs(tilt) >= self.robot.tilt_range_deg:
+            raise ParamError(f"--tilt {tilt:g}: the {self.robot.name}'s start ({self.robot.tilt_meaning}) is "
+                             f"meaningful within +-{self.robot.tilt_range_deg:g} deg only (beyond, it wraps round)")
         qpos, qvel = self.robot.initial_state(self.params, tilt, np.random.default_rng(seed))
         limit = self.params.simulation.divergence_tilt_deg
         start = math.degrees(self.tilt_rad(qpos))
@@ -159,7 +162,7 @@ class Sim:
         return self.state
 
     def run(self, duration: float | None = None, *, tilt_deg: float | None = None, state=None, seed: int = 0,
-            disturbances=None, progress: bool = False) -> Run:
+            disturbances=None, progress: bool = False, record_to: str | Path | None = None) -> Run:
         """Simulate from a start and summarize.
 
         Args:
@@ -169,6 +172,9 @@ class Sim:
             seed: seed of the run's random generator (the sensor noise); same seed, same run.
             disturbances: a :class:`cubli_mj.disturbances.Disturbances` (pushes, motor and sensor offsets).
             progress: a progress bar on stderr for runs longer than 2 s (when it is a terminal).
+            record_to: a directory to stream the trajectory into as it is simulated (raw arrays, see
+                :class:`cubli_mj.run.TrajectorySpool`), so that memory stays flat however long the run;
+                ``Run.save`` then streams it into its files. Without it the trajectory is kept in memory.
 
         Returns:
             A :class:`cubli_mj.run.Run`; ``run.summary["diverged"]`` says whether the robot fell.
@@ -177,12 +183,18 @@ class Sim:
         if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
             raise ParamError(f"--duration {duration}: must be a finite number of seconds > 0")
         qpos, _ = self._start(tilt_deg, state, seed, disturbances)
-        traj = self.simulation.run(duration, progress=progress)
+        tilt_sink = None
+        if record_to is None:
+            traj = self.simulation.run(duration, progress=progress)
+        else:
+            traj = TrajectorySpool(Path(record_to))
+            traj.finish(self.simulation.run(duration, progress=progress, sink=traj))
+            tilt_sink = traj.series_writer("tilt_deg")
         if state is not None:  # the summary's requested tilt: the start's, when a state was given
             requested_tilt = math.degrees(self.tilt_rad(qpos))
         else:
             requested_tilt = self.robot.start_tilt_deg(self.controller_name) if tilt_deg is None else tilt_deg
         summary = summarize(self.robot, self.params, self.model, self.controller, traj, duration, requested_tilt,
-                            seed, self.tilt_rad)
+                            seed, self.tilt_rad, tilt_sink=tilt_sink)
         add_run_details(self.robot, summary, traj, self.estimator, disturbances)
         return Run(self.robot, self.params, self.model, traj, summary, self.tilt_rad)

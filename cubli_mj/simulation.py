@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -70,6 +71,18 @@ class MotorLimits:
             t = tau[k]
             out[k] = limit if t > limit else (-limit if t < -limit else t)
 
+
+def _memory_budget() -> float:
+    """Half the machine's physical memory [bytes] (4 GB where it cannot be read): the most an in-memory
+    trajectory may take."""
+    try:
+        return 0.5 * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return 4e9
+
+
+#: the most physics steps a run may take (1e15: some 30,000 years of 1 ms steps; a bound for the arithmetic)
+MAX_STEPS = 1e15
 
 #: rows of a trajectory chunk handed to a run's sink (8192 rows of the Cubli: about 1.5 MB)
 CHUNK_ROWS = 8192
@@ -235,7 +248,11 @@ class Simulation:
         """(physics steps, trajectory samples) of a run of ``duration`` [s], checked before anything runs:
         ParamError when it is shorter than one step or the record rate leaves fewer than two samples in it."""
         dt = self.model.opt.timestep
-        steps = int(round(duration / dt)) if math.isfinite(duration) else 0
+        if not (math.isfinite(duration) and duration > 0):
+            raise ParamError(f"duration {duration:g} s: must be a finite number of seconds > 0")
+        if duration / dt > MAX_STEPS:
+            raise ParamError(f"duration {duration:g} s: more than {MAX_STEPS:.0e} physics steps of {dt:g} s")
+        steps = int(round(duration / dt))
         if steps < 1:
             raise ParamError(f"duration {duration:g} s is shorter than one physics step ({dt:g} s)")
         if self.record_every > steps:
@@ -263,6 +280,12 @@ class Simulation:
         m, d = self.model, self.data
         steps, n_rec = self.plan(duration)
         rows = n_rec if sink is None else max(1, min(n_rec, chunk_rows))
+        if sink is None:
+            row_bytes = 8 * (1 + 2 * m.nq + 2 * m.nv + 3 * m.nu)
+            if n_rec * row_bytes > _memory_budget():
+                raise ParamError(f"duration {duration:g} s: {n_rec:,} samples would need {n_rec * row_bytes / 1e9:.3g} "
+                                 f"GB of memory; record the run to disk (Sim.run(..., record_to=DIR), as cubli-mj "
+                                 "simulate does), shorten it or lower simulation.record_rate_hz")
         t_rec = np.empty(rows)
         qpos_rec = np.empty((rows, m.nq))
         qvel_rec = np.empty((rows, m.nv))

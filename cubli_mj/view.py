@@ -2,7 +2,8 @@
 
 The viewer is the ``rerun`` executable that the pinned ``rerun-sdk`` installs next to the Python interpreter.
 It needs a display; on a headless machine (no ``DISPLAY`` / ``WAYLAND_DISPLAY`` on Linux) this prints the
-commands that open the file elsewhere instead of failing obscurely.
+commands that open the file elsewhere instead of failing obscurely, each path quoted for the shell (safe to
+paste, whatever the path holds).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from cubli_mj.fileio import shell_quote, show
 from cubli_mj.params import ParamError
 
 
@@ -22,10 +24,10 @@ def recording_of(target: Path) -> Path:
     path = target / "run.rrd" if target.is_dir() else target
     if not path.is_file():
         if target.is_dir():
-            raise ParamError(f"{target}: no run.rrd in this directory (was the run made with --no-rerun?)")
-        raise ParamError(f"{target}: no such run directory or .rrd file")
+            raise ParamError(f"{show(target)}: no run.rrd in this directory (was the run made with --no-rerun?)")
+        raise ParamError(f"{show(target)}: no such run directory or .rrd file")
     if path.suffix != ".rrd":
-        raise ParamError(f"{path}: not a rerun recording (expected a .rrd file or a run directory)")
+        raise ParamError(f"{show(path)}: not a rerun recording (expected a .rrd file or a run directory)")
     return path
 
 
@@ -49,14 +51,16 @@ def view(target: Path, *, dry_run: bool = False) -> tuple[int, str]:
     (0, the instructions). ``dry_run`` returns the command it would run instead of running it."""
     path = recording_of(target)
     viewer = viewer_executable()
+    quoted = shell_quote(path)
     if viewer is None:
         return 0, (f"no rerun viewer is installed in this environment; install the pinned one with "
-                   f"`pip install rerun-sdk==0.41.0`, then run `rerun {path}`")
+                   f"`pip install rerun-sdk==0.41.0`, then run `rerun {quoted}`")
     if not has_display():
         return 0, (f"no display here (DISPLAY and WAYLAND_DISPLAY are unset), so no viewer window can open.\n"
-                   f"  on a machine with a display:  rerun {path}\n"
-                   f"  in a browser from here:       {viewer} --web-viewer {path}  (then open the printed URL)")
+                   f"  on a machine with a display:  rerun {quoted}\n"
+                   f"  in a browser from here:       {shell_quote(viewer)} --web-viewer {quoted}  (then open the "
+                   "printed URL)")
     command = [viewer, str(path)]
     if dry_run:
-        return 0, " ".join(command)
+        return 0, " ".join(shell_quote(c) for c in command)
     return subprocess.call(command), ""

@@ -12,9 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from cubli_mj import fileio
+from cubli_mj import fileio, rerun_log
 from cubli_mj.cli import main
-from cubli_mj.run import Run
 
 CLI = [sys.executable, "-m", "cubli_mj.cli"]
 LONG = ["simulate", "cubli", "--duration", "600", "--no-rerun", "--no-plot"]
@@ -91,11 +90,11 @@ def test_an_interrupt_while_writing_keeps_the_previous_set(previous, capsys, mon
     """A KeyboardInterrupt while the files are being written (here: in the rerun log) leaves the old set."""
     out, summary, names = previous
 
-    def interrupted(self, path):
+    def interrupted(path, *args, **kwargs):
         Path(path).write_bytes(b"half a recording")
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(Run, "log_rerun", interrupted)
+    monkeypatch.setattr(rerun_log, "write_runs_rrd", interrupted)
     assert main(["simulate", "cubli", "--duration", "0.4", "--out", str(out)]) == 130
     assert "nothing of this run was written" in capsys.readouterr().err
     assert_unchanged(out, summary, names)

@@ -156,7 +156,7 @@ def test_a_bad_series_leaves_the_previous_file_untouched(cubli_run, tmp_path):
 def test_a_failure_while_logging_removes_the_partial_file(cubli_run, tmp_path, monkeypatch):
     model, tr, series = cubli_run
 
-    def fail(*args):
+    def fail(*args, **kwargs):
         raise RuntimeError("disk full")
 
     monkeypatch.setattr(rerun_log, "_log_series", fail)

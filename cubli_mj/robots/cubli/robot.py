@@ -46,6 +46,7 @@ class CubliSpec(RobotSpec):
     default_duration_s = 5.0
     default_tilt_deg = 10.0
     tilt_meaning = "from upright about the horizontal axis e_u of (4.139), at rest"
+    tilt_range_deg = 180.0  # one rotation angle
 
     def initial_state(self, params: Params, tilt_deg: float, rng: np.random.Generator):
         # Deterministic: the Cubli's runs have no random element but the sensor noise.
