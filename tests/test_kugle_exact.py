@@ -201,3 +201,26 @@ def test_linearize_shows_the_exact_model_beside_the_thesis():
     assert np.all(np.abs(B_exact[11] / B_thesis[11] - 1) > 0.05)  # yaw: the wheels' spin now carries the body's
     assert e["yaw_inertia_kg_m2"]["exact"] > 1.05 * e["yaw_inertia_kg_m2"]["thesis"]
     assert "The exact model" in report["text"]
+
+
+def test_without_a_c_compiler_the_constraint_runs_in_python(monkeypatch, capsys):
+    """No compiler: the same equations in Python for the single path (with a one-time notice), a clear refusal in
+    a fleet, whose threads cannot call Python."""
+    import cubli_mj
+    from cubli_mj import native
+    from cubli_mj.fleet import Fleet
+    from cubli_mj.params import ParamError
+
+    monkeypatch.setenv("CC", "no-such-compiler-here")
+    monkeypatch.setenv("CUBLI_MJ_CACHE", "/nonexistent-cache-dir")  # nothing compiled before may be reused
+    native.library.cache_clear()
+    monkeypatch.setattr(exact, "_warned", [])
+    try:
+        sim = cubli_mj.make("kugle", overrides=["model.variant=exact"])
+        assert sim.simulation.constraint is exact.apply_constraint
+        assert "runs in Python" in capsys.readouterr().err
+        assert not sim.run(0.2).summary["diverged"]
+        with pytest.raises(ParamError, match="C compiler"):
+            Fleet("kugle", 2, overrides=["model.variant=exact"])
+    finally:
+        native.library.cache_clear()
