@@ -358,7 +358,7 @@ def check_run(chunks, model, tr, series, root=""):
         np.testing.assert_allclose(torque[k], tr.ctrl[i, 0] * axis / s["torque_n_m_per_m"], atol=1e-6)
         np.testing.assert_allclose(t_origin[k], data.xpos[wheel], atol=1e-6)
         np.testing.assert_allclose(com[k], data.subtree_com[root_body], atol=1e-6)
-        if model.jnt_type[pivot_joint] not in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_BALL):
+        if int(model.jnt_type[pivot_joint]) not in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_BALL):
             point = data.subtree_com[root_body]  # free-floating or translating (the exact Kugle): about the COM
         else:
             point = data.xanchor[pivot_joint]
