@@ -109,3 +109,19 @@ class Callback:
 
     def __call__(self, model, data) -> None:
         self.native(model._address, data._address)
+
+    def bind(self, model, data) -> "BoundCallback":
+        """This callback for one (model, data) pair: the addresses taken once, not at every call."""
+        return BoundCallback(self.native, model._address, data._address)
+
+
+class BoundCallback:
+    """A :class:`Callback` bound to one model and data: called as ``cb(model, data)`` by the runner, it ignores
+    the arguments (they are the bound pair) and passes the stored addresses; ``native`` as in Callback."""
+
+    def __init__(self, native_function, model_address: int, data_address: int):
+        self.native = native_function
+        self._args = (model_address, data_address)
+
+    def __call__(self, model, data) -> None:
+        self.native(*self._args)

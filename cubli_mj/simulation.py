@@ -171,7 +171,8 @@ class Simulation:
         self.tilt_rad = tilt_rad
         self.divergence_tilt_rad = divergence_tilt_rad
         self.passive = passive
-        self.constraint = constraint
+        # a C constraint bound to this run's model and data once (it is called four times per RK4 step)
+        self.constraint = constraint.bind(model, self.data) if hasattr(constraint, "bind") else constraint
         self._requested = [0.0] * model.nu
         self._limited = [0.0] * model.nu
         self._commanded = [0.0] * model.nu
@@ -206,15 +207,15 @@ class Simulation:
         mujoco.mj_forward(self.model, d)
 
     def _callback(self, m, d) -> None:
-        self._control(m, d)
+        if self.passive is not None:
+            self.passive(d.qpos, d.qvel, d.qfrc_applied)
+        if self._step_start:
+            self._control(m, d)
         if self.constraint is not None:
             self.constraint(m, d)
 
     def _control(self, m, d) -> None:
-        if self.passive is not None:
-            self.passive(d.qpos, d.qvel, d.qfrc_applied)
-        if not self._step_start:
-            return
+        """The first evaluation of a step: the pushes, and at a control tick the controller."""
         self._step_start = False
         disturbances = self.disturbances
         if disturbances is not None and disturbances.pushes:
