@@ -141,13 +141,15 @@ def solve_positive_definite(A, columns) -> list:
     return solutions
 
 
-def control_affine_terms(chi, dchi, p, beta: float = 0.0) -> tuple[list, list]:
+def control_affine_terms(chi, dchi, p, beta: float = 0.0, equations=None) -> tuple[list, list]:
     """(f, g) with chidd = f + g tau (5.98) at (chi, chid) for the constants ``p``: f as 6 entries, g as 6 rows of
     3; elementwise, so each entry of ``chi`` and ``dchi`` may be a float or an (N,) array of states (then so is
-    each entry of f and g). The reduced system (5.90) solved in the tangent coordinates of the module docstring."""
+    each entry of f and g). The reduced system (5.90) solved in the tangent coordinates of the module docstring.
+    ``equations(chi, dchi, p) -> (M, h, Q)``: the unconstrained terms (default the thesis's generated ones;
+    exact_analytic.py passes its own)."""
     q0, q1, q2, q3 = q = chi[2:6]
     dq = dchi[2:6]
-    M, h, Q = gen.equations_of_motion(chi, dchi, p)
+    M, h, Q = (gen.equations_of_motion if equations is None else equations)(chi, dchi, p)
     E = ((-q1, q0, q3, -q2), (-q2, -q3, q0, q1), (-q3, q2, -q1, q0))  # the columns of Phi(q)[:, 1:] (H.15)
 
     def tangent(v):  # E^T v

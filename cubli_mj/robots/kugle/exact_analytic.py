@@ -34,8 +34,8 @@ from cubli_mj.robots.kugle.analytic import (
     parameter_tuple,
     phi,
     projection,
-    solve_positive_definite,
 )
+from cubli_mj.robots.kugle.analytic import control_affine_terms as analytic_control_affine_terms
 from cubli_mj.robots.kugle.plant import KuglePlant
 
 
@@ -81,34 +81,10 @@ def yaw_inertia(model, chi=None) -> tuple[float, float]:
 
 
 def control_affine_terms(chi, dchi, p, beta: float = 0.0) -> tuple[list, list]:
-    """(f, g) with chidd = f + g tau at (chi, chid) for the constants ``p`` of this model, elementwise: the same
-    tangent-coordinate solution of (5.90) as :func:`cubli_mj.robots.kugle.analytic.control_affine_terms` (see its
-    module docstring), on this model's generated equations."""
-    q0, q1, q2, q3 = q = chi[2:6]
-    dq = dchi[2:6]
-    M, h, Q = genx.equations_of_motion(chi, dchi, p)
-    E = ((-q1, q0, q3, -q2), (-q2, -q3, q0, q1), (-q3, q2, -q1, q0))  # the columns of Phi(q)[:, 1:] (H.15)
-
-    def tangent(v):  # E^T v
-        return [e[0] * v[0] + e[1] * v[1] + e[2] * v[2] + e[3] * v[3] for e in E]
-
-    qq = q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3
-    rho = -(dq[0] * dq[0] + dq[1] * dq[1] + dq[2] * dq[2] + dq[3] * dq[3]) \
-        - beta * (q0 * dq[0] + q1 * dq[1] + q2 * dq[2] + q3 * dq[3]) - 0.5 * beta * beta * (qq - 1.0)  # (5.88)
-    c = [rho * v / qq for v in q]
-    ME = [tangent(row[2:6]) for row in M]
-    EME = [tangent((ME[2][k], ME[3][k], ME[4][k], ME[5][k])) for k in range(3)]
-    N = [[M[0][0]], [M[1][0], M[1][1]], *([ME[0][k], ME[1][k], *EME[k][:k + 1]] for k in range(3))]
-    free = [-h[i] - (row[2] * c[0] + row[3] * c[1] + row[4] * c[2] + row[5] * c[3]) for i, row in enumerate(M)]
-    columns = [free, *([row[j] for row in Q] for j in range(3))]
-    u_f, *u_g = solve_positive_definite(N, [[b[0], b[1], *tangent(b[2:6])] for b in columns])
-
-    def quaternion_part(u):  # E w
-        return [E[0][j] * u[2] + E[1][j] * u[3] + E[2][j] * u[4] for j in range(4)]
-
-    f = [u_f[0], u_f[1], *(e + v for e, v in zip(quaternion_part(u_f), c))]
-    g_columns = [[u[0], u[1], *quaternion_part(u)] for u in u_g]
-    return f, [[column[i] for column in g_columns] for i in range(6)]
+    """(f, g) with chidd = f + g tau at (chi, chid) for the constants ``p`` of this model, elementwise: the
+    tangent-coordinate solution of (5.90) of :func:`cubli_mj.robots.kugle.analytic.control_affine_terms` on this
+    model's generated equations."""
+    return analytic_control_affine_terms(chi, dchi, p, beta, equations=genx.equations_of_motion)
 
 
 class KugleExactAnalytic(KugleAnalytic):
