@@ -119,8 +119,13 @@ def check(capsys, place, argv):
     return err
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
-@pytest.mark.parametrize("argv, needle", SIMULATE, ids=[" ".join(a) for a, _ in SIMULATE])
+#: the options whose meaning depends on the robot run on every robot; the others each on one, in turn
+PER_ROBOT = ("--tilt", "--estimator", "--sensor-offset", "--controller", "--set")
+CASES = [(robot, argv, needle) for i, (argv, needle) in enumerate(SIMULATE)
+         for robot in (ROBOTS if argv[0] in PER_ROBOT else [ROBOTS[i % len(ROBOTS)]])]
+
+
+@pytest.mark.parametrize("robot, argv, needle", CASES, ids=[f"{r} {' '.join(a)}" for r, a, _ in CASES])
 def test_simulate_bad_input(robot, argv, needle, place, capsys):
     if "--sensor-offset" in argv and robot == "kugle":
         needle = "--sensor-offset"

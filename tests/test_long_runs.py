@@ -13,14 +13,14 @@ from cubli_mj.cli import main
 from cubli_mj.run import expected_output_bytes
 from cubli_mj.simulation import CHUNK_ROWS
 
-DURATION = 1.5 * CHUNK_ROWS / 1000.0  # two chunks of the 1 kHz record rate
+DURATION = 1.25 * CHUNK_ROWS / 1000.0  # two chunks of the 1 kHz record rate
 
 
 @pytest.fixture(scope="module")
 def two_runs(tmp_path_factory):
     """The same run kept in memory and streamed to disk, both saved."""
     base = tmp_path_factory.mktemp("long")
-    sim = cubli_mj.make("cubli", estimator="complementary")
+    sim = cubli_mj.make("cubli", estimator="complementary")  # the estimated state is streamed too
     memory = sim.run(DURATION, tilt_deg=8.0)
     memory.save(base / "memory")
     disk = sim.run(DURATION, tilt_deg=8.0, record_to=base / "spool")
