@@ -203,6 +203,10 @@ class KugleAnalytic:
     ``beta``: the Baumgarte gain of (5.87)/(5.88) [1/s]. Friction is the plant's B_vk, B_vm, B_vb (5.61)-(5.68).
     """
 
+    #: the generated module of the unconstrained terms (5.69): a subclass with other equations (exact_analytic.py)
+    #: names its own and inherits the constraint, the solves and the integration
+    generated = gen
+
     def __init__(self, plant: KuglePlant, beta: float = 0.0):
         if not beta >= 0.0:
             raise ValueError(f"beta must be >= 0, got {beta!r}")
@@ -250,7 +254,7 @@ class KugleAnalytic:
     def _reduced(self, x):
         chi, dchi = x[CHI], x[DCHI]
         q, dq = chi[2:6], dchi[2:6]
-        M, h, Q = gen.equations_of_motion(chi, dchi, self.p)
+        M, h, Q = (np.asarray(a, dtype=float) for a in self.generated.equations_of_motion(chi, dchi, self.p))
         H = projection(q)
         M_t = np.empty((6, 6))
         M_t[:5] = H @ M
@@ -276,7 +280,8 @@ class KugleAnalytic:
     def control_affine_terms(self, x) -> tuple[list, list]:
         """:func:`control_affine_terms` at the state ``x`` (5.97), a sequence of its 12 entries (floats, or (N,)
         arrays for N states: elementwise)."""
-        return control_affine_terms(x[0:6], x[6:12], self.p, self.beta)
+        return control_affine_terms(x[0:6], x[6:12], self.p, self.beta,
+                                    equations=self.generated.equations_of_motion)
 
     def derivative(self, x, tau=None) -> np.ndarray:
         """x_dot = [chid; chidd] (5.99)."""

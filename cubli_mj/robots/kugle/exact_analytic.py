@@ -35,7 +35,6 @@ from cubli_mj.robots.kugle.analytic import (
     phi,
     projection,
 )
-from cubli_mj.robots.kugle.analytic import control_affine_terms as analytic_control_affine_terms
 from cubli_mj.robots.kugle.plant import KuglePlant
 
 
@@ -80,13 +79,6 @@ def yaw_inertia(model, chi=None) -> tuple[float, float]:
     return float(N[4, 4]), float(1.0 / np.linalg.inv(N)[4, 4])
 
 
-def control_affine_terms(chi, dchi, p, beta: float = 0.0) -> tuple[list, list]:
-    """(f, g) with chidd = f + g tau at (chi, chid) for the constants ``p`` of this model, elementwise: the
-    tangent-coordinate solution of (5.90) of :func:`cubli_mj.robots.kugle.analytic.control_affine_terms` on this
-    model's generated equations."""
-    return analytic_control_affine_terms(chi, dchi, p, beta, equations=genx.equations_of_motion)
-
-
 class KugleExactAnalytic(KugleAnalytic):
     """The corrected model (module docstring) with :class:`KugleAnalytic`'s interface and conventions.
 
@@ -94,6 +86,8 @@ class KugleExactAnalytic(KugleAnalytic):
     with ``cross_term``). ``cross_term``: include T_cross (True, the exact energy) or not (the thesis's energy,
     treated by d'Alembert). ``beta``: the Baumgarte gain of (5.88) [1/s], as in KugleAnalytic.
     """
+
+    generated = genx
 
     def __init__(self, plant: KuglePlant, drivetrain: bool = False, cross_term: bool = True, beta: float = 0.0):
         super().__init__(plant, beta=beta)
@@ -138,24 +132,7 @@ class KugleExactAnalytic(KugleAnalytic):
         x = np.asarray(x, dtype=float)
         return genx.substitution_force(x[CHI], x[DCHI], self.p)
 
-    # --- dynamics (the rest is KugleAnalytic's) -------------------------------------------------------------
-
-    def _reduced(self, x):
-        chi, dchi = x[CHI], x[DCHI]
-        q, dq = chi[2:6], dchi[2:6]
-        M, h, Q = genx.equations_of_motion(chi, dchi, self.p)
-        H = projection(q)
-        M_t = np.empty((6, 6))
-        M_t[:5] = H @ np.array(M)
-        M_t[5, :2] = 0.0
-        M_t[5, 2:] = q
-        b = self.beta
-        row = -(dq @ dq) - b * (q @ dq) - 0.5 * b * b * (q @ q - 1.0)  # (5.88)
-        return M_t, H @ np.array(h), H @ np.array(Q), row
-
-    def control_affine_terms(self, x) -> tuple[list, list]:
-        """:func:`control_affine_terms` at the state ``x`` (12 entries; floats or (N,) arrays: elementwise)."""
-        return control_affine_terms(x[0:6], x[6:12], self.p, self.beta)
+    # --- energies (the dynamics are KugleAnalytic's, on ``generated``) ---------------------------------------------
 
     def kinetic_energy(self, x) -> float:
         """T_c: the thesis's (5.18), (5.24), (5.37) plus T_cross."""
