@@ -1,10 +1,11 @@
 """The import contract, checked statically with ``ast`` (every import counts, including those inside functions;
 only ``if TYPE_CHECKING:`` imports are skipped, so no cycle can hide inside a function).
 
-Modules sit in layers, low to high: 0 numpy-only models and controllers (and the sensor models and their
-schema, which read MuJoCo's arrays but import no MuJoCo), 1 MuJoCo glue (builders, runner, logging), 2 robot specs, 3 the run path, 4 cross-checks and experiments, 5 the public API, 6 the
-command line; nothing imports a higher layer and the import graph has no cycle. The controllers and the
-plant models they need stay at the bottom, numpy only, so the same control code could drive hardware.
+Modules sit in layers, low to high: 0 numpy-only models and controllers (and the sensor models and their schema,
+which read MuJoCo's arrays but import no MuJoCo), 1 MuJoCo glue (builders, runner, logging), 2 robot specs, 3 the
+run path, 4 cross-checks and experiments, 5 the public API (and the environments, cubli_mj.envs, beside it), 6 the
+command line; nothing imports a higher layer and the import graph has no cycle. The controllers and the plant models
+they need stay at the bottom, numpy only, so the same control code could drive hardware.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ LAYER_RULES = [
     *[(p, 4, L4) for p in ("cubli_mj.robots.*.crosscheck", "cubli_mj.robots.*.crosscheck_exact",
                            "cubli_mj.robots.*.lqr_report",
                            "cubli_mj.experiments", "cubli_mj.sweeps", "cubli_mj.regions")],
-    *[(p, 5, L5) for p in ("cubli_mj.api", "cubli_mj", "cubli_mj.bench")],
+    *[(p, 5, L5) for p in ("cubli_mj.api", "cubli_mj", "cubli_mj.bench", "cubli_mj.envs", "cubli_mj.envs.*")],
     *[(p, 6, L6) for p in ("cubli_mj.cli", "cubli_mj.view")],
 ]
 
