@@ -103,6 +103,22 @@ def _check_supported(plant: KuglePlant, source) -> None:
             "(set all three to 0)")
 
 
+def scene_root(name: str, sim, plant: KuglePlant) -> mjcf.RootElement:
+    """What every Kugle MJCF starts with: radians, explicit inertials, the [simulation] step and integrator, the
+    thesis's gravity, the light and the floor's checker material."""
+    root = mjcf.RootElement(model=name)
+    root.compiler.angle = "radian"
+    root.compiler.inertiafromgeom = "false"
+    root.option.timestep = sim.timestep
+    root.option.integrator = sim.integrator
+    root.option.gravity = [0.0, 0.0, -plant.g]
+    root.visual.headlight.ambient = [0.4, 0.4, 0.4]
+    root.asset.add("texture", name="grid", type="2d", builtin="checker", width=256, height=256,
+                   rgb1=[0.85, 0.85, 0.85], rgb2=[0.75, 0.75, 0.75])
+    root.asset.add("material", name="floor", texture="grid", texrepeat=[16, 16])
+    return root
+
+
 def build_mjcf(params: Params) -> mjcf.RootElement:
     """The ``thesis`` Kugle as an ``mjcf.RootElement`` (compile its XML with :func:`model_from_xml`)."""
     plant = KuglePlant.from_params(params)
@@ -110,19 +126,10 @@ def build_mjcf(params: Params) -> mjcf.RootElement:
     sim = params.simulation
     r_k = plant.r_k
 
-    root = mjcf.RootElement(model=f"kugle_{VARIANT}")
-    root.compiler.angle = "radian"
-    root.compiler.inertiafromgeom = "false"
-    root.option.timestep = sim.timestep
-    root.option.integrator = sim.integrator
-    root.option.gravity = [0.0, 0.0, -plant.g]
+    root = scene_root(f"kugle_{VARIANT}", sim, plant)
     root.option.cone = "elliptic"
     root.option.noslip_iterations = NOSLIP_ITERATIONS
     root.option.noslip_tolerance = NOSLIP_TOLERANCE
-    root.visual.headlight.ambient = [0.4, 0.4, 0.4]
-    root.asset.add("texture", name="grid", type="2d", builtin="checker", width=256, height=256,
-                   rgb1=[0.85, 0.85, 0.85], rgb2=[0.75, 0.75, 0.75])
-    root.asset.add("material", name="floor", texture="grid", texrepeat=[16, 16])
     # The per-dof armature of the `body` joint (module docstring): applied by model_from_xml, checked by
     # check_armature. J_w (r_k/r_w)^2 diag(C^T C), Kugle (5.37), (D.9), (4.32)-(4.40).
     root.custom.add("numeric", name=ARMATURE_NUMERIC, size=3, data=list(plant.armature))

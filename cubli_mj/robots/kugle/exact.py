@@ -60,6 +60,7 @@ from cubli_mj import quaternion as quat
 from cubli_mj.mjcf_util import mjcf
 from cubli_mj.params import ParamError, Params
 from cubli_mj.robots.kugle.analytic import pure_product
+from cubli_mj.robots.kugle.builder import scene_root
 from cubli_mj.robots.kugle.plant import KuglePlant, check_rigid_inertia
 
 VARIANT = "exact"
@@ -151,17 +152,8 @@ def build_mjcf(params: Params, transverse_fraction: float = TRANSVERSE_FRACTION,
     r_k = plant.r_k
     M_body, p_body, J_body = body_proper(plant, with_rotors, transverse_fraction, rotor_mass, params.source)
 
-    root = mjcf.RootElement(model=f"kugle_{VARIANT}")
-    root.compiler.angle = "radian"
-    root.compiler.inertiafromgeom = "false"
-    root.option.timestep = sim.timestep
-    root.option.integrator = sim.integrator
-    root.option.gravity = [0.0, 0.0, -plant.g]
+    root = scene_root(f"kugle_{VARIANT}", sim, plant)
     root.option.flag.contact = "disable"  # the ball's rolling is in the joints, the omniwheels' in the callback
-    root.visual.headlight.ambient = [0.4, 0.4, 0.4]
-    root.asset.add("texture", name="grid", type="2d", builtin="checker", width=256, height=256,
-                   rgb1=[0.85, 0.85, 0.85], rgb2=[0.75, 0.75, 0.75])
-    root.asset.add("material", name="floor", texture="grid", texrepeat=[16, 16])
     beta = BAUMGARTE_PER_STEP / sim.timestep
     # [k = r_k/r_w, 1/r_k, Baumgarte rate, n_gear (0: no rotors)], read by exact_constraint.c
     root.custom.add("numeric", name=CONSTANTS_NUMERIC, size=4,
