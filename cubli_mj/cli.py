@@ -496,15 +496,19 @@ def cmd_sweep(args) -> int:
     if args.workers is not None and (args.ray is not True or args.workers < 1):
         raise ParamError(f"--workers {args.workers}: needs --ray without an ADDRESS (a local Ray), and W >= 1")
     out = args.out if args.out is not None else Path("runs") / "sweeps" / args.spec.stem
-    if out.exists() and not out.is_dir():
-        raise ParamError(f"--out {out}: exists and is not a directory")
-    result = sweep(args.robot, spec, params=args.params, threads=args.threads, out=out, worst=args.worst,
-                   progress=True, ray=args.ray, workers=args.workers)
+    check_writable_folder(out)
+    if args.worst:
+        _check_rerun(" or pass --worst 0 (the worst runs go to worst_runs.rrd)")
+    _STATE["output"] = folder = OutputFolder(out)
+    with folder:  # one sweep at a time on a folder; the sweep writes its own files there (summary.json last)
+        result = sweep(args.robot, spec, params=args.params, threads=args.threads, out=out, worst=args.worst,
+                       progress=True, ray=args.ray, workers=args.workers)
+        folder.written_directly()
     written = result.written
     c = result.columns
     print(f"{result.robot} / {result.controller}: {result.runs} runs from {args.spec}, "
           f"{int(c['recovered'].sum())} recovered, {int(c['diverged'].sum())} diverged")
-    print(f"  written  {out}/: {', '.join(written)}")
+    print(f"  written  {show(out)}: {', '.join(written)}")
     return EXIT_OK
 
 

@@ -59,6 +59,9 @@ def test_a_second_process_on_the_folder_exits_2_naming_it_and_the_holder(tmp_pat
         assert repr(str(out)) in err and f"pid {holder.pid}" in err and "another cubli-mj process" in err
         code, _, err = run_cli(capsys, "experiment", "bobrow-4.5-invariants", "--out", str(out))
         assert code == 2 and f"pid {holder.pid}" in err
+        spec = Path(__file__).resolve().parents[1] / "models" / "sweeps" / "cubli-region-of-attraction.toml"
+        code, _, err = run_cli(capsys, "sweep", "cubli", str(spec), "--out", str(out))
+        assert code == 2 and f"pid {holder.pid}" in err
         assert not (out / "summary.json").exists()
     finally:
         holder.communicate("")
