@@ -26,7 +26,8 @@ def _first_line(exc: BaseException) -> str:
 
 class Renderer:
     """An RGB image (height, width, 3) uint8 of a model's state, from a camera that follows the robot's centre of
-    mass at a fixed distance (2.5 model extents), 20 deg above the horizon."""
+    mass at a fixed distance (3.5 times the robot's radius about it at the first frame), 20 deg above the
+    horizon."""
 
     def __init__(self, model, height: int, width: int):
         backend = os.environ.get("MUJOCO_GL", "")
@@ -40,12 +41,17 @@ class Renderer:
             ) from None
         self._camera = mujoco.MjvCamera()
         self._camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-        self._camera.distance = 2.5 * float(model.stat.extent)
+        self._camera.distance = 0.0  # set at the first frame, from the robot's size
         self._camera.elevation = -20.0
         self._camera.azimuth = 135.0
 
     def render(self, model, data) -> np.ndarray:
-        self._camera.lookat[:] = data.subtree_com[1] if model.nbody > 1 else model.stat.center
+        center = data.subtree_com[1] if model.nbody > 1 else model.stat.center
+        if self._camera.distance == 0.0:
+            robot = model.geom_bodyid > 0
+            radius = np.linalg.norm(data.geom_xpos[robot] - center, axis=1) + model.geom_rbound[robot]
+            self._camera.distance = 3.5 * float(radius.max(initial=0.0) or model.stat.extent)
+        self._camera.lookat[:] = center
         self._renderer.update_scene(data, camera=self._camera)
         return self._renderer.render().copy()
 
