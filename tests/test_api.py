@@ -131,12 +131,12 @@ def test_run_save_writes_what_simulate_writes(tmp_path):
 
 
 def test_listings():
-    assert list(cubli_mj.list_robots()) == ["cubli", "pendulum6dof", "kugle"]
+    assert list(cubli_mj.list_robots()) == ["cubli", "pendulum6dof", "kugle", "cubli-contact"]
     assert cubli_mj.list_controllers("kugle") == ("smc", "lqr", "velocity-lqr", "none")
     assert cubli_mj.list_estimators("kugle") == ("qekf", "qekf+vekf")
     experiments = cubli_mj.list_experiments()
     assert "bobrow-fig63" in experiments and experiments["bobrow-fig63"]["robot"] == "cubli"
-    with pytest.raises(ParamError, match="allowed: cubli, pendulum6dof, kugle"):
+    with pytest.raises(ParamError, match="allowed: cubli, pendulum6dof, kugle, cubli-contact"):
         cubli_mj.make("segway")
     with pytest.raises(ParamError, match="reset"):
         cubli_mj.make("cubli", controller=lambda t, q, v: [0.0, 0.0, 0.0])

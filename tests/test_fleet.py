@@ -15,7 +15,8 @@ from cubli_mj.simulation import MotorLimits
 
 PAIRS = [(robot, controller) for robot in ROBOTS for controller in get_robot(robot).controllers]
 #: the shipped laws written elementwise (run by the fleet as they are); the others run one instance per run
-ELEMENTWISE = {("cubli", c) for c in ("nonlinear", "nonlinear-angle", "nonlinear-attitude", "linear", "backstepping")} | {
+ELEMENTWISE = {(r, c) for r in ("cubli", "cubli-contact")
+               for c in ("nonlinear", "nonlinear-angle", "nonlinear-attitude", "linear", "backstepping")} | {
     ("pendulum6dof", c) for c in ("lqr", "lqr-exact", "lqr-exact-wheels")} | {
     ("kugle", c) for c in ("smc", "lqr", "velocity-lqr")}
 
@@ -31,9 +32,10 @@ def random_states(n: int, seed: int = 0):
     return qpos, qvel
 
 
-# (the Kugle's state is laid out otherwise: its laws are checked at random states in tests/test_fleet_kugle.py)
+# (the Kugle's state is laid out otherwise: its laws are checked at random states in tests/test_fleet_kugle.py;
+# cubli-contact's laws are the Cubli's behind a slice, which the fleet-against-single-runs test covers)
 @pytest.mark.parametrize("robot, name, overrides", sorted(
-    [(r, c, ()) for r, c in ELEMENTWISE if r != "kugle"] + [("cubli", c, ("controller.reference=min_jerk_yaw",))
+    [(r, c, ()) for r, c in ELEMENTWISE if r not in ("kugle", "cubli-contact")] + [("cubli", c, ("controller.reference=min_jerk_yaw",))
                                             for r, c in ELEMENTWISE if r == "cubli" and c != "backstepping"]))
 def test_elementwise_laws_equal_their_scalar_form(robot, name, overrides):
     """At 1,000 random states and times the law on arrays equals the law on floats to 1e-12 (relative to the

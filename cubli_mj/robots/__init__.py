@@ -9,7 +9,7 @@ from cubli_mj.params import ParamError
 
 #: robot name -> module that defines ``ROBOT`` (a :class:`cubli_mj.robot.RobotSpec`)
 ROBOTS = {"cubli": "cubli_mj.robots.cubli.robot", "pendulum6dof": "cubli_mj.robots.pendulum6dof.robot",
-          "kugle": "cubli_mj.robots.kugle.robot"}
+          "kugle": "cubli_mj.robots.kugle.robot", "cubli-contact": "cubli_mj.robots.cubli_contact.robot"}
 
 
 def get_robot(name: str):

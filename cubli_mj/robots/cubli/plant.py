@@ -54,6 +54,16 @@ SCHEMA = {
     "environment": {
         "gravity": Field(float, "m/s^2", "nonnegative", "g"),
     },
+    # the floor contact of the cubli-contact model (cubli_mj/robots/cubli_contact/); the pivot model ignores it
+    "contact": optional({
+        "floor_friction": Field(float, "", "positive", "sliding friction coefficient mu of the cube on the floor"),
+        "solref_timeconst": Field(float, "s", "positive", "contact solref time constant (>= 2 timestep)"),
+        "solref_dampratio": Field(float, "", "positive", "contact solref damping ratio"),
+        "solimp_d": Field(float, "", "positive", "contact impedance d in (0, 1) (solimp d0 = d_width)"),
+        "cone": Field(str, check=("elliptic", "pyramidal"), doc="friction cone"),
+        "solver_iterations": Field(float, "", "positive", "Newton solver iterations (a whole number)"),
+        "noslip_iterations": Field(float, "", "nonnegative", "noslip solver iterations (a whole number)"),
+    }),
     "simulation": SIMULATION_SECTION,
     "sensors": SENSORS_SECTION,
     "estimator": optional({
@@ -84,9 +94,10 @@ SCHEMA = {
 }
 
 
-def load(path: Path | str | Mapping | None = None, overrides=()) -> Params:
-    """Load and validate a Cubli parameter file (default ``models/cubli.toml``), then check physics."""
-    params = load_robot_params("cubli", SCHEMA, DEFAULT_PARAMS, path, overrides)
+def load(path: Path | str | Mapping | None = None, overrides=(), robot: str = "cubli") -> Params:
+    """Load and validate a Cubli parameter file (default ``models/cubli.toml``), then check physics; ``robot``
+    names the model the set is for (``cubli-contact`` reads the same file)."""
+    params = load_robot_params(robot, SCHEMA, DEFAULT_PARAMS, path, overrides)
     CubliPlant.from_params(params)  # raises ParamError on physically impossible inertias
     m = params.motor
     if m.torque_limit > m.torque_constant * m.max_current * (1 + 1e-9):
