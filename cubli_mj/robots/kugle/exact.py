@@ -18,16 +18,19 @@ Structure
   4) its orientation enters nothing. Its rotational energy 1/2 J_k |w_K|^2 = 1/2 (J_k / r_k^2)(xd^2 + yd^2) is an
   armature J_k / r_k^2 on each slide (exactly: d'Alembert with the virtual rotations (1/r_k)[-dy, dx, 0] gives the
   same generalized inertia force). The floor's normal, friction and torsional forces do no work on these motions:
-  there is no contact, and so no slip to measure. The ball does not turn in the drawings.
+  there is no contact, and so no slip to measure. The ball does not turn in the drawings, and the rerun log's
+  angular momentum leaves out its J_k w_K. (Its joints are ``ball_x``, ``ball_y``: there is no single ``ball``
+  joint to name as in the other variants.)
 * ``body``: a ball joint ``body`` at the ball centre on the non-rotating ``ball`` frame, so its qpos is the body's
   attitude ^K_B q in the world and its qvel the body's angular velocity w_B in body axes.
 * ``wheel_1..3``: bodies on hinges ``wheel_i`` about the shaft axes a_i (plant.C) at the wheel centres (4.14), each
-  with the spin inertia J_w (D.9) (the omniwheel, the gear and the rotor lumped on the output shaft, as the thesis
-  lumps them), the wheel's mass M_w and a transverse inertia (ASSUMED, see below).
-* With ``[model] drivetrain = true``: the shaft carries only the omniwheel's J_ow, and ``rotor_1..3`` (hinges
-  about the same axes, coaxial as in the GP 52 C planetary gearhead) carry J_m + J_g and turn at n_gear times the
-  wheel: the rotor turns at n thetad_i relative to the body, so its energy is 1/2 (J_m + J_g)(n thetad_i +
-  a_i . w_B)^2 and the cross-term coefficient is J_ow + n (J_m + J_g) = 1.43e-3 instead of J_w = 3.19e-3 kg m^2
+  with the wheel's mass M_w, a transverse inertia (ASSUMED, see below) and, with ``[model] drivetrain = false``,
+  the spin inertia J_w (D.9) (the omniwheel, the gear and the rotor lumped on the output shaft, as the thesis
+  lumps them).
+* With ``[model] drivetrain = true`` (the default): the shaft carries only the omniwheel's J_ow, and
+  ``rotor_1..3`` (hinges about the same axes, coaxial as in the GP 52 C planetary gearhead) carry J_m + J_g
+  and turn at n_gear times the wheel: the rotor turns at n thetad_i relative to the body, so its energy is
+  1/2 (J_m + J_g)(n thetad_i + a_i . w_B)^2 and the cross-term coefficient is J_ow + n (J_m + J_g) = 1.43e-3 instead of J_w = 3.19e-3 kg m^2
   (the relative energy 1/2 J_w thetad^2 is the same).
 * ``motor_1..3``: torque motors on the wheel hinges (gear 1, ctrlrange +-1.6 N m, App. O.2): MuJoCo applies tau_i
   to the wheel and -tau_i to the body. ``actuator_velocity`` is the wheel rate thetad_i, ``actuator_length`` its
