@@ -30,8 +30,8 @@ Structure
 * With ``[model] drivetrain = true`` (the default): the shaft carries only the omniwheel's J_ow, and
   ``rotor_1..3`` (hinges about the same axes, coaxial as in the GP 52 C planetary gearhead) carry J_m + J_g
   and turn at n_gear times the wheel: the rotor turns at n thetad_i relative to the body, so its energy is
-  1/2 (J_m + J_g)(n thetad_i + a_i . w_B)^2 and the cross-term coefficient is J_ow + n (J_m + J_g) = 1.43e-3 instead of J_w = 3.19e-3 kg m^2
-  (the relative energy 1/2 J_w thetad^2 is the same).
+  1/2 (J_m + J_g)(n thetad_i + a_i . w_B)^2 and the cross-term coefficient is J_ow + n (J_m + J_g) = 1.43e-3
+  instead of J_w = 3.19e-3 kg m^2 (the relative energy 1/2 J_w thetad^2 is the same).
 * ``motor_1..3``: torque motors on the wheel hinges (gear 1, ctrlrange +-1.6 N m, App. O.2): MuJoCo applies tau_i
   to the wheel and -tau_i to the body. ``actuator_velocity`` is the wheel rate thetad_i, ``actuator_length`` its
   angle (what the encoders count).
