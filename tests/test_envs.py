@@ -168,3 +168,21 @@ def test_importing_cubli_mj_needs_no_gymnasium():
     code = ("import sys, cubli_mj; cubli_mj.make('cubli').run(0.01); "
             "assert 'gymnasium' not in sys.modules and 'cubli_mj.envs' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+def test_the_readme_and_docs_examples_run():
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    readme = (root / "README.md").read_text()
+    start = readme.index("## Reinforcement-learning environments")
+    section = readme[start:readme.index("\n## ", start + 1)]
+    docs = (root / "docs" / "envs.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", section, re.S) + re.findall(r"```python\n(.*?)```", docs, re.S)[:1]
+    assert len(blocks) == 2
+    for block in blocks:
+        namespace = {}
+        exec(compile(block, "example", "exec"), namespace)
+        assert namespace["envs"].num_envs == 64 and namespace["dm"].action_spec().shape == (3,)
+        namespace["envs"].close()
