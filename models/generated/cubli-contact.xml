@@ -48,6 +48,6 @@
     <motor name="motor_3" class="/" ctrlrange="-0.5 0.5" ctrllimited="true" gear="1" joint="wheel_3"/>
   </actuator>
   <keyframe>
-    <key name="upright" qpos="0 0 -4.274425231073588e-07 0.8880738339771153 0.3250575836718682 -0.3250575836718682 0 0 0 0"/>
+    <key name="upright" qpos="0 0 -4.274425228168166e-07 0.8880738339771153 0.3250575836718682 -0.3250575836718682 0 0 0 0"/>
   </keyframe>
 </mujoco>

@@ -81,8 +81,9 @@ def compile_model(params: Params, **kwargs):
 def rest_height(model, qpos, qvel=None) -> float:
     """The height z of the vertex O at which the cube, at ``qpos``'s attitude (and at rest, or moving at ``qvel``)
     with zero motor torques, has no vertical acceleration of O: the soft contact's penetration under the load the
-    start puts on it (a few tenths of a micrometre at the shipped settings). Found by the secant method on
-    MuJoCo's own forward dynamics, so it holds for any ``[contact]`` settings."""
+    start puts on it (a few tenths of a micrometre at the shipped settings). Found on MuJoCo's own forward dynamics
+    (the acceleration rises with the depth: bracketed, then the Illinois variant of regula falsi to 1e-15 m), so it
+    holds for any ``[contact]`` settings and also where the start's friction saturates."""
     import mujoco
 
     data = mujoco.MjData(model)
@@ -95,13 +96,31 @@ def rest_height(model, qpos, qvel=None) -> float:
         mujoco.mj_forward(model, data)
         return float(data.qacc[2])
 
-    z0, z1 = 0.0, -1e-6
-    a0, a1 = vertical_acceleration(z0), vertical_acceleration(z1)
-    for _ in range(60):
-        if a1 == a0:
-            break
-        z0, z1, a0 = z1, z1 - a1 * (z1 - z0) / (a1 - a0), a1
-        a1 = vertical_acceleration(z1)
-        if abs(z1 - z0) < 1e-15:
-            break
-    return float(z1)
+    hi, a_hi = 0.0, vertical_acceleration(0.0)
+    if a_hi >= 0.0:
+        return 0.0  # nothing pulls it into the floor (no gravity, or lifting off)
+    depth = 1e-9
+    lo, a_lo = -depth, vertical_acceleration(-depth)
+    while a_lo < 0.0:
+        if depth > 0.1:
+            raise RuntimeError("rest_height: no depth up to 0.1 m carries the cube's load")
+        hi, a_hi = lo, a_lo
+        depth *= 4.0
+        lo, a_lo = -depth, vertical_acceleration(-depth)
+    side = 0
+    for _ in range(200):
+        z = (lo * a_hi - hi * a_lo) / (a_hi - a_lo)
+        a = vertical_acceleration(z)
+        if a == 0.0 or hi - lo < 1e-15:
+            return float(z)
+        if a > 0.0:
+            lo, a_lo = z, a
+            if side == -1:
+                a_hi *= 0.5
+            side = -1
+        else:
+            hi, a_hi = z, a
+            if side == 1:
+                a_lo *= 0.5
+            side = 1
+    return float(z)
