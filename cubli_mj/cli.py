@@ -500,10 +500,9 @@ def cmd_sweep(args) -> int:
     if args.worst:
         _check_rerun(" or pass --worst 0 (the worst runs go to worst_runs.rrd)")
     _STATE["output"] = folder = OutputFolder(out)
-    with folder:  # one sweep at a time on a folder; the sweep writes its own files there (summary.json last)
-        result = sweep(args.robot, spec, params=args.params, threads=args.threads, out=out, worst=args.worst,
+    with folder:  # one sweep at a time on a folder; its files staged and swapped in as a set, summary.json last
+        result = sweep(args.robot, spec, params=args.params, threads=args.threads, out=folder, worst=args.worst,
                        progress=True, ray=args.ray, workers=args.workers)
-        folder.written_directly()
     written = result.written
     c = result.columns
     print(f"{result.robot} / {result.controller}: {result.runs} runs from {args.spec}, "

@@ -53,7 +53,6 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from cubli_mj.fileio import atomic_path
 from cubli_mj.params import ParamError
 
 if sys.version_info >= (3, 11):
@@ -315,39 +314,43 @@ class SweepResult:
     def runs(self) -> int:
         return len(self.columns["recovered"])
 
-    def save(self, out: str | Path, worst=None) -> list[str]:
+    def save(self, out, worst=None) -> list[str]:
         """Write ``results.parquet`` (with the metadata), ``results.csv``, the figures, with ``worst`` (a function
-        writing a rerun recording at the path it is given) ``worst_runs.rrd``, and, last, ``summary.json`` into
-        ``out``; returns the names written."""
+        writing a rerun recording at the path it is given) ``worst_runs.rrd``, and ``summary.json`` into ``out``
+        (a path, or an entered :class:`cubli_mj.fileio.OutputFolder`): staged, then swapped in as a set with
+        ``summary.json`` last, so the folder holds this sweep's files or the previous ones, never a mix; returns
+        the names written."""
+        from cubli_mj.fileio import OutputFolder
+
+        if isinstance(out, OutputFolder):
+            return self._save_into(out, worst)
+        with OutputFolder(Path(out)) as folder:
+            return self._save_into(folder, worst)
+
+    def _save_into(self, folder, worst) -> list[str]:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "summary.json").unlink(missing_ok=True)
         table = pa.table({k: pa.array(v) for k, v in self.columns.items()})
         table = table.replace_schema_metadata({k: json.dumps(v) for k, v in self.metadata.items()})
-        with atomic_path(out / "results.parquet") as tmp:
-            pq.write_table(table, tmp)
-        with atomic_path(out / "results.csv") as tmp:
-            names = list(self.columns)
-            rows = zip(*(self.columns[n].tolist() for n in names))
-            tmp.write_text(",".join(names) + "\n" + "".join(",".join(map(str, r)) + "\n" for r in rows))
+        pq.write_table(table, folder.stage("results.parquet"))
+        names = list(self.columns)
+        rows = "".join(",".join(map(str, r)) + "\n" for r in zip(*(self.columns[n].tolist() for n in names)))
+        folder.stage("results.csv").write_text(",".join(names) + "\n" + rows)
         written = ["results.parquet", "results.csv"]
         for stem, figure in self.figures().items():
-            with atomic_path(out / f"{stem}.png") as tmp:
-                figure.savefig(tmp, format="png", dpi=120)
+            figure.savefig(folder.stage(f"{stem}.png"), format="png", dpi=120)
             written.append(f"{stem}.png")
         worst_labels = None
         if worst is not None:
-            worst_labels = worst(out / "worst_runs.rrd")
+            worst_labels = worst(folder.stage("worst_runs.rrd"))
             written.append("worst_runs.rrd")
         summary = {"robot": self.robot, "controller": self.controller, "runs": self.runs,
                    "recovered": int(self.columns["recovered"].sum()), "robustness": self.robustness(),
                    "files": written + ["summary.json"],
                    **({"worst_runs": worst_labels} if worst_labels is not None else {}), **self.metadata}
-        with atomic_path(out / "summary.json") as tmp:
-            tmp.write_text(json.dumps(summary, indent=2) + "\n")
+        folder.stage("summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        folder.commit(written + ["summary.json"])
         return written + ["summary.json"]
 
     def axes(self) -> list[str]:
@@ -750,7 +753,8 @@ def sweep(robot: str, spec: str | Path | Mapping | SweepSpec, *, params=None, th
             validated here and sent to the chunks as a ``{section: {key: value}}`` mapping.
         threads: MuJoCo's threads per fleet: without Ray 0 means one per CPU; with Ray, per worker (task), 0
             means 1.
-        out: a directory for the table, the figures, ``worst_runs.rrd`` and ``summary.json``; None writes nothing.
+        out: a directory (or an entered :class:`cubli_mj.fileio.OutputFolder`) for the table, the figures,
+            ``worst_runs.rrd`` and ``summary.json``, swapped in as a set; None writes nothing.
         worst: how many of the worst runs ``worst_runs.rrd`` holds, re-simulated on the single path (0: none).
         progress: a progress bar (tqdm) on stderr when it is a terminal; it advances as each chunk finishes.
         ray: False (no Ray; Ray is not imported), True (a local Ray started for the sweep and shut down after

@@ -62,7 +62,9 @@ def test_a_sweep_is_the_fleet_and_the_single_runs(tmp_path):
     qpos[:4] = turned_attitude(qpos[:4], sim.initial_state(0.0)[0][:4], np.pi / 2)  # the tilt pointed 90 deg round
     single = sim.run(3.0, state=(qpos, qvel)).summary
     assert c["final_tilt_deg"][1] == pytest.approx(single["final_tilt_deg"], abs=1e-9)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["metric_distributions.png", "region_of_attraction.png",
+    # the visible files (the hidden ones are the output folder's lock and manifest)
+    assert sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith(".")) == [
+                                                          "metric_distributions.png", "region_of_attraction.png",
                                                           "results.csv", "results.parquet", "settling_times.png",
                                                           "summary.json", "worst_runs.rrd"]
     table = pq.read_table(tmp_path / "results.parquet")
@@ -121,3 +123,27 @@ def test_ray_missing_is_one_line_saying_what_to_install(tmp_path, capsys, monkey
         cubli_mj.sweep("cubli", small, ray="auto")
     assert main(["sweep", "cubli", str(small), "--workers", "2"]) == 2  # --workers is for a local Ray only
     assert "--workers 2: needs --ray" in capsys.readouterr().err
+
+
+def test_a_sweep_replaces_the_previous_one_as_a_set(tmp_path, monkeypatch):
+    """The files of a sweep are staged and swapped in with summary.json last: one that fails while writing leaves
+    the previous sweep's complete set, and no file of the previous sweep that the new one does not write stays."""
+    from cubli_mj import sweeps
+
+    def spec(tilts):
+        return {"sweep": {"duration_s": 0.2}, "axes": {"tilt_deg": {"values": tilts}}}
+
+    first = cubli_mj.sweep("cubli", spec([2.0, 4.0]), out=tmp_path, worst=1)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir() if not p.name.startswith(".")}
+    assert "worst_runs.rrd" in before and set(first.written) == set(before)
+
+    def fail(*args, **kwargs):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(sweeps.SweepResult, "figures", fail)
+    with pytest.raises(RuntimeError, match="disk full"):
+        cubli_mj.sweep("cubli", spec([2.0, 6.0]), out=tmp_path, worst=1)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if not p.name.startswith(".")} == before
+    monkeypatch.undo()
+    second = cubli_mj.sweep("cubli", spec([2.0, 4.0]), out=tmp_path, worst=0)
+    assert "worst_runs.rrd" not in second.written and not (tmp_path / "worst_runs.rrd").exists()
