@@ -241,11 +241,6 @@ class OutputFolder:
         _write_manifest(self.path, names)
         self.committed = True
 
-    def written_directly(self) -> None:
-        """Say that the files were written into the folder by their own writer (a sweep's, each file renamed
-        into place) rather than staged: the folder is then kept, and the manifest is left as it was."""
-        self.committed = True
-
     def _close(self) -> None:
         if self.staging is not None:
             shutil.rmtree(self.staging, ignore_errors=True)
