@@ -2,6 +2,8 @@
 the constraint (the C code against its Python twin, and the accelerations it leaves), energy, and what does not
 depend on the ASSUMED split of the locked inertia."""
 
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
@@ -160,6 +162,8 @@ def test_the_file_says_what_plain_mujoco_lacks(lumped):
     path = model_file("generated/kugle.xml")
     text = path.read_text()
     assert text.startswith("<!--") and "slip freely" in text.split("-->")[0]
+    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    assert "Plain MuJoCo loads `kugle.xml` but, without that callback, lets the wheels slip freely" in readme
     model = mujoco.MjModel.from_xml_path(str(path))
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, 0)
