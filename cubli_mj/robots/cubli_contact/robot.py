@@ -7,8 +7,6 @@ The state layout (qpos, qvel, ctrl) is documented in ``conventions.py`` (and the
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from cubli_mj.params import ParamError, Params
