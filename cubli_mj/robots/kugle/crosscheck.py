@@ -27,6 +27,7 @@ from cubli_mj.integrate import rk4_step
 from cubli_mj.params import Params
 from cubli_mj.robots.kugle import builder, conventions
 from cubli_mj.robots.kugle.analytic import STATE_NAMES, KugleAnalytic, upright_state
+from cubli_mj.robots.kugle.exact_analytic import KugleExactAnalytic
 from cubli_mj.robots.kugle.plant import KuglePlant
 
 #: the parameters whose zeroing removes the wheels' inertia (J_ow, the rotor and the gear)
@@ -439,11 +440,12 @@ THESIS_J13 = np.array([[-0.07, -1.11, 0.97], [1.20, -0.60, -0.60], [-0.03, 0.02,
 #: from the rounded J_w). The details list every gap above 0.005.
 J12_TOLERANCE = 0.01
 #: Tolerances MuJoCo FD vs analytic at (J.10) [1/s^2, m/s^2 per unit of the tangent coordinates].
-#: - positions and B, and all columns with the wheel inertia removed: the soft normal contact's residual, a
-#:   relative 4e-5 of the largest entries (~14 -> ~6e-4) plus FD truncation; 2e-3.
-#: - velocity columns with the wheel inertia: the two models' velocity terms differ by O(J_w (r_k/r_w)^2 w^2)
-#:   (module docstring); their velocity derivative is O(J_w (r_k/r_w)^2 w) / J ~ 0.021 * 1.7 / 1.3..7 ~ 0.005..0.03
-#:   at |w| = |v| / r_k = 1.7 rad/s. Reported, checked only against that bound (0.05).
+#: - against the thesis's energy by d'Alembert (and, with the wheel inertia removed, against Ch. 5 as printed):
+#:   the soft normal contact's residual, a relative 4e-5 of the largest entries (~14 -> ~6e-4) plus FD
+#:   truncation; 2e-3.
+#: - Ch. 5 as printed, with the wheel inertia: its substitution force (docs/errata.md K4) is O(J_w (r_k/r_w)^2 w^2);
+#:   its velocity derivative O(J_w (r_k/r_w)^2 w) / J ~ 0.021 * 1.7 / 1.3..7 ~ 0.005..0.03 at |w| = |v| / r_k =
+#:   1.7 rad/s. Reported in the details with that bound (0.05).
 J10_TOLERANCE = 2e-3
 J10_VELOCITY_TOLERANCE = 0.05
 
@@ -524,6 +526,9 @@ def coupled_linearization_checks(params: Params) -> list[CheckResult]:
         out[label] = {"pos": float(G[:, pos].max()), "vel": float(G[:, vel].max()),
                       "B": float(np.abs(B_mj - B_an[6:]).max()), "D_mujoco": D_mj, "D_analytic": A_an[6:] @ T}
     nom, zero = out["nominal"], out["no_wheel_inertia"]
+    # the thesis's energy by d'Alembert (docs/errata.md K4): what MuJoCo's armature is
+    A_da, _ = KugleExactAnalytic(KuglePlant.from_params(params), cross_term=False).linearize(x0)
+    dalembert = float(np.abs(nom["D_mujoco"] - A_da[6:] @ T).max())
     A_sw, B_sw = KugleAnalytic(KuglePlant.from_params(swapped_labelling(params))).linearize(x0)
     gap = np.abs(A_sw - thesis_A12())
     i, j = J12_SIGN_EXCEPTION
@@ -547,14 +552,15 @@ def coupled_linearization_checks(params: Params) -> list[CheckResult]:
                     nom["B"], 1e-5, "m/s^2 per N m",
                     "the torque enters both models through the same input map (5.57); qacc is affine in ctrl, "
                     "so only the contact softness (relative 4e-5 of the accelerations, ~1e-6 here) is left"),
-        CheckResult("coupled linearization (J.10): MuJoCo FD vs analytic A with the wheel inertia (bounded, not matched)",
-                    max(nom["pos"], nom["vel"]), J10_VELOCITY_TOLERANCE, "1/s^2, m/s^2",
-                    "not a match at a moving state: the models' wheel-inertia velocity terms differ by "
-                    "O(J_w (r_k/r_w)^2 w^2) (module docstring; J_w (r_k/r_w)^2 = 0.021 kg m^2, w = 1.7 rad/s), so "
-                    "their derivatives in attitude and velocity differ by up to ~0.05; with J_w = 0 the same "
-                    "columns agree to 3e-4 (check above). Entries differing by more than 2e-3 are listed",
-                    {"position_columns": nom["pos"], "velocity_columns": nom["vel"],
-                     "differing_entries_mujoco_analytic": differing}),
+        CheckResult("coupled linearization (J.10): MuJoCo FD = Ch. 5 by d'Alembert, all columns, with the wheel "
+                    "inertia", dalembert, J10_TOLERANCE, "1/s^2, m/s^2",
+                    "at this moving state Ch. 5 as printed differs from MuJoCo by its substitution force's "
+                    "derivatives (docs/errata.md K4; up to the details' Ch. 5 value, the entries listed); the "
+                    "thesis's energy treated by d'Alembert (exact_analytic.py, no cross term) is what MuJoCo's "
+                    "armature is, so only the soft contact is left, as with J_w = 0 above",
+                    {"ch5_as_printed_position_columns": nom["pos"], "ch5_as_printed_velocity_columns": nom["vel"],
+                     "ch5_as_printed_bound": J10_VELOCITY_TOLERANCE,
+                     "differing_entries_mujoco_ch5_as_printed": differing}),
         CheckResult("coupled linearization (J.10): analytic with J_bx/J_by swapped = (J.12)/(J.13) as printed",
                     max(float(gap.max()), float(gapB.max())), J12_TOLERANCE, "1/s^2, m/s^2",
                     "two printed decimals: one unit (0.01; digest §3.9: the small entries within +-0.01). "
