@@ -103,6 +103,11 @@ class RobotSpec(abc.ABC):
         self.check_estimator(name)
         return self._controllers().make_estimator(name, params)
 
+    def params_for_controller(self, controller: str, params: Params) -> Params:
+        """The parameter set a run of the controller ``controller`` uses: ``params`` itself, unless the controller
+        needs a setting of its own (the Cubli on a floor's edge controller starts the cube on its edge)."""
+        return params
+
     def start_tilt_deg(self, controller: str) -> float:
         """The initial tilt of a run of ``controller`` when none is given [deg]."""
         return self.controller_start_tilt_deg.get(controller, self.default_tilt_deg)

@@ -66,6 +66,7 @@ def make(robot: str, *, controller=None, estimator: str | None = None,
     resolved = resolve_params(spec, params, overrides)
     if controller is None or isinstance(controller, str):
         name = spec.controllers[0] if controller is None else controller
+        resolved = spec.params_for_controller(name, resolved)
         ctrl = spec.make_controller(name, resolved)
     else:
         _check_controller_object(controller)

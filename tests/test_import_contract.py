@@ -55,7 +55,8 @@ CONTROLLER_MAY_IMPORT = ["cubli_mj.controllers", "cubli_mj.controllers.*", "cubl
                          "cubli_mj.elementwise",
                          "cubli_mj.integrate", "cubli_mj.gyrostat", "cubli_mj.robots",
                          *(f"cubli_mj.robots.{r}{sub}" for r in ("cubli", "pendulum6dof", "kugle")
-                           for sub in ("", ".plant", ".analytic", ".conventions", ".eth_model", ".model_generated"))]
+                           for sub in ("", ".plant", ".analytic", ".conventions", ".eth_model", ".model_generated")),
+                         "cubli_mj.robots.cubli_contact", "cubli_mj.robots.cubli_contact.analytic"]
 
 
 def module_files() -> dict[str, Path]:

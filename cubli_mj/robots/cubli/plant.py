@@ -63,6 +63,8 @@ SCHEMA = {
         "cone": Field(str, check=("elliptic", "pyramidal"), doc="friction cone"),
         "solver_iterations": Field(float, "", "positive", "Newton solver iterations (a whole number)"),
         "noslip_iterations": Field(float, "", "nonnegative", "noslip solver iterations (a whole number)"),
+        "stance": Field(str, check=("vertex", "edge"), doc="what a run's start stands on: the vertex O, or the edge "
+                        "along body axis 3 (the edge controllers select it)"),
     }),
     "simulation": SIMULATION_SECTION,
     "sensors": SENSORS_SECTION,

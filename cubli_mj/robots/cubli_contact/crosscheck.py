@@ -19,7 +19,7 @@ import numpy as np
 from cubli_mj.checks import CheckResult
 from cubli_mj.params import ParamError, Params
 from cubli_mj.robots.cubli.plant import CubliPlant
-from cubli_mj.robots.cubli_contact import builder
+from cubli_mj.robots.cubli_contact import analytic, builder
 
 #: the convergence criterion of issue 14: tilt within 0.05 deg of the pivot model over 5 s, vertex slip < 0.1 mm
 TILT_TOLERANCE_DEG = 0.05
@@ -163,11 +163,147 @@ def check_convergence(params: Params) -> list[CheckResult]:
     ]
 
 
+# --- on the edge (issue 14 item 3): the edge reduction of analytic.py against the contact model ----------------
+
+#: the near-hard contact of the qacc check: solimp d (the shipped 0.99 leaves 0.45 (1 - d) = 4.5e-3 of the
+#: accelerations unresolved)
+EDGE_HARD_D = 0.9999
+#: edge states of the qacc check: (phi [deg], phi_dot [rad/s], theta_dot_3 [rad/s], tau_3 [N m])
+EDGE_STATES = ((5.0, 0.0, 0.0, 0.0), (-10.0, 1.0, 50.0, 0.1), (20.0, -2.0, -100.0, -0.3), (2.0, 0.5, 300.0, 0.5),
+               (-35.0, 3.0, -400.0, 0.2))
+EDGE_FALL_START_DEG = 1.0
+#: the fall is compared while the analytic phi stays below this [deg] (a face reaches the floor at 45 deg)
+EDGE_FALL_END_DEG = 30.0
+#: the growth rate is read while phi stays below this [deg] (sin(phi)/phi >= 1 - 2e-4: linear to 1e-4 in the rate)
+EDGE_LINEAR_DEG = 2.0
+
+
+def _on_edge(model, data, phi, phi_dot=0.0, theta_dot_3=0.0, tau_3=0.0):
+    """Put the contact model on its edge at rest depth (``builder.rest_height``) in that state."""
+    qpos, qvel = analytic.contact_state(phi, phi_dot, theta_dot_3)
+    qpos[2] = builder.rest_height(model, qpos, qvel)
+    data.qpos[:], data.qvel[:] = qpos, qvel
+    data.ctrl[:] = [0.0, 0.0, tau_3]
+    mujoco.mj_forward(model, data)
+
+
+def check_edge_qacc(params: Params, edge: analytic.EdgeModel | None = None) -> CheckResult:
+    """MuJoCo's (phi_ddot, theta_ddot_3) on the edge = the edge reduction's (``edge``, default the one of
+    ``params``), with a near-hard contact."""
+    hard = params.with_overrides({"contact.solimp_d": EDGE_HARD_D})
+    model = builder.compile_model(hard, friction=False)
+    data = mujoco.MjData(model)
+    if edge is None:
+        edge = analytic.EdgeModel.from_plant(CubliPlant.from_params(params, friction=False))
+    rows, worst = [], 0.0
+    for phi_deg, phi_dot, wheel, tau in EDGE_STATES:
+        _on_edge(model, data, math.radians(phi_deg), phi_dot, wheel, tau)
+        expected = np.array(edge.accelerations(math.radians(phi_deg), phi_dot, wheel, tau))
+        got = np.array([data.qacc[5], data.qacc[8]])
+        error = float(np.linalg.norm(got - expected) / np.linalg.norm(expected))
+        worst = max(worst, error)
+        rows.append({"phi_deg": phi_deg, "phi_dot": phi_dot, "theta_dot_3": wheel, "tau_3": tau,
+                     "analytic": expected.tolist(), "mujoco": got.tolist(), "relative_error": error,
+                     "contacts": int(data.ncon), "off_edge_qacc": [float(data.qacc[k]) for k in (0, 1, 2, 3, 4)]})
+    return CheckResult(
+        f"on the edge, solimp d = {EDGE_HARD_D:g}: qacc (phi, theta_3) = edge reduction's", worst, 1.0 - EDGE_HARD_D,
+        "relative",
+        "the contact model on its edge (both vertices in the floor at rest depth) at states moving and driven, "
+        "against I_bar_xx phi_ddot = m_c g d sin(phi) - tau_3 (analytic.py); MuJoCo's soft contact leaves a fraction "
+        "of order 1 - d of the acceleration the edge must stop unresolved (its regularizer is (1 - d)/d of the "
+        "constraint's inertia; measured 0.45 (1 - d) at d = 0.99 and 0.9999 alike), so the tolerance is 1 - d",
+        {"states": rows})
+
+
+def edge_fall(params: Params, start_deg: float = EDGE_FALL_START_DEG, end_deg: float = EDGE_FALL_END_DEG) -> dict:
+    """The open-loop fall from ``start_deg`` on the edge, no friction, zero torques: the contact model (its
+    ``[contact]`` and timestep) against the edge reduction's RK4 at the same step, up to where the analytic phi
+    reaches ``end_deg``."""
+    model = builder.compile_model(params, friction=False)
+    data = mujoco.MjData(model)
+    dt = model.opt.timestep
+    edge = analytic.EdgeModel.from_plant(CubliPlant.from_params(params, friction=False))
+    phi0 = math.radians(start_deg)
+    t_end = math.acosh(math.radians(end_deg) / phi0) / edge.pole + 0.1  # past end_deg (cosh is the linear fall)
+    t, x = edge.simulate([phi0, 0.0, 0.0], t_end, dt)
+    n = int(np.searchsorted(np.abs(x[:, 0]), math.radians(end_deg)))  # x[:, 0] rises monotonically
+    _on_edge(model, data, phi0)
+    phi = np.empty(n)
+    heights = np.empty((n, 2))
+    slip = 0.0
+    l = params.structure.side_length
+    for k in range(n):
+        phi[k] = analytic.phi_of(data.qpos[3:7])
+        heights[k] = analytic.edge_vertex_heights(data.qpos, l)[0]
+        slip = max(slip, math.hypot(data.qpos[0], data.qpos[1]))
+        mujoco.mj_step(model, data)
+    return {"t": t[:n], "phi": phi, "phi_analytic": x[:n, 0], "pole": edge.pole, "slip_m": slip,
+            "max_vertex_height_m": float(heights.max()), "dt": dt}
+
+
+def check_edge_fall(params: Params, fall: dict | None = None) -> CheckResult:
+    fall = edge_fall(params) if fall is None else fall
+    error = float(np.degrees(np.max(np.abs(fall["phi"] - fall["phi_analytic"]))))
+    return CheckResult(
+        f"open-loop fall on the edge from {EDGE_FALL_START_DEG:g} deg to {EDGE_FALL_END_DEG:g} deg: phi = edge "
+        "reduction's RK4", error, TILT_TOLERANCE_DEG, "deg",
+        "the shipped contact, friction off, zero torques, against the analytic RK4 at the same step; the tolerance is "
+        "issue 14's convergence criterion on the vertex (0.05 deg): a pole wrong by 1e-3 would miss it by 0.1 deg at "
+        "30 deg; both vertices stay in the floor",
+        {"duration_s": float(fall["t"][-1]), "vertex_slip_m": fall["slip_m"],
+         "max_vertex_height_m": fall["max_vertex_height_m"]})
+
+
+def check_edge_growth(params: Params, fall: dict | None = None) -> CheckResult:
+    fall = edge_fall(params) if fall is None else fall
+    t, phi = fall["t"], fall["phi"]
+    linear = (np.abs(phi) < math.radians(EDGE_LINEAR_DEG)) & (t > 10 * fall["dt"])
+    rate = np.arccosh(phi[linear] / phi[0]) / t[linear]  # phi = phi_0 cosh(lambda t) from rest
+    error = float(np.max(np.abs(rate - fall["pole"])) / fall["pole"])
+    return CheckResult(
+        f"linearization: the fall's growth rate below {EDGE_LINEAR_DEG:g} deg = the open-loop pole", error, 1e-3,
+        "relative",
+        "released at rest, the linearized edge falls as phi_0 cosh(lambda t): lambda = acosh(phi/phi_0)/t at every "
+        "sample below 2 deg (sin(phi)/phi >= 1 - 2e-4 there, a rate bias under 1e-4) against sqrt(m_c g d / I_bar_xx) "
+        "= the pole of analytic.EdgeModel.linearization",
+        {"pole_rad_s": fall["pole"], "rate_min": float(rate.min()), "rate_max": float(rate.max()),
+         "samples": int(linear.sum())})
+
+
+def check_edge_pole(params: Params) -> CheckResult:
+    """The pole from MuJoCo's own mass matrix and centre of mass at the upright edge, against the analytic one."""
+    model = builder.compile_model(params, friction=False)
+    data = mujoco.MjData(model)
+    _on_edge(model, data, 0.0)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    cube = model.body("cubli").id
+    # rotation about e_3 with wheel 3 free: the wheel's axial inertia drops out (M_55 - M_58^2 / M_88)
+    inertia = M[5, 5] - M[5, 8] ** 2 / M[8, 8]
+    com = data.xmat[cube].reshape(3, 3).T @ (data.subtree_com[cube] - data.xpos[cube])
+    distance = math.hypot(com[0], com[1])
+    pole_mj = math.sqrt(model.body_subtreemass[cube] * -model.opt.gravity[2] * distance / inertia)
+    edge = analytic.EdgeModel.from_plant(CubliPlant.from_params(params, friction=False))
+    return CheckResult(
+        "edge pole from MuJoCo's mass matrix and centre of mass = sqrt(m_c g d / I_bar_xx)",
+        abs(pole_mj - edge.pole) / edge.pole, 1e-9, "relative",
+        "the inertia about the edge with wheel 3 free and the centre of mass's distance from it, read from the built "
+        "model (its bodies' inertials), against I_bar_xx (4.87) and d = m_bar l / (sqrt(2) m_c) (4.95): rounding only",
+        {"pole_mujoco_rad_s": pole_mj, "pole_analytic_rad_s": edge.pole, "inertia_mujoco": inertia,
+         "I_bar_xx": edge.I_bar, "distance_mujoco_m": distance, "d_m": edge.d})
+
+
+def check_edge(params: Params) -> list[CheckResult]:
+    fall = edge_fall(params)
+    return [check_edge_pole(params), check_edge_qacc(params), check_edge_fall(params, fall),
+            check_edge_growth(params, fall)]
+
+
 def run_all(params: Params) -> list[CheckResult]:
     if any(params.structure.com_offset):
         raise ParamError("crosscheck: needs [structure] com_offset = [0, 0, 0] (the pivot model it is compared with "
                          "keeps the nominal plant)")
-    return [check_rest_on_vertex(params), *check_convergence(params)]
+    return [check_rest_on_vertex(params), *check_convergence(params), *check_edge(params)]
 
 
 def linearization_report(params: Params) -> dict:

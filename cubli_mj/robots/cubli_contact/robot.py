@@ -2,18 +2,30 @@
 whose vertex rests on a floor with friction (``builder.py``), run by the Cubli's own controllers and estimator
 through the boundary conversion of ``conventions.py`` (the controllers read the pivot model's layout).
 
+A run starts on the vertex O (``[contact] stance = "vertex"``, the pivot model's start) or on the edge along body
+axis 3 (``stance = "edge"``: the edge reduction of ``analytic.py``, its tilt the angle phi about the edge). The edge
+controllers (:data:`EDGE_CONTROLLERS`, ``controllers/cubli/edge.py``) select the edge themselves
+(:meth:`CubliContactSpec.params_for_controller`), so ``cubli-mj simulate cubli-contact --controller edge-lqr`` starts
+on the edge; ``--controller none --set contact.stance=edge`` shows the open-loop fall from it.
+
 The state layout (qpos, qvel, ctrl) is documented in ``conventions.py`` (and the README).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from cubli_mj.controllers.cubli.edge import EdgeLQR
 from cubli_mj.params import ParamError, Params
 from cubli_mj.robots.cubli import conventions as pivot_conventions
 from cubli_mj.robots.cubli.plant import CubliPlant
 from cubli_mj.robots.cubli.robot import CubliSpec, PivotFriction
-from cubli_mj.robots.cubli_contact import builder, conventions
+from cubli_mj.robots.cubli_contact import analytic, builder, conventions
+
+#: the controllers that balance on the edge (``controllers/cubli/edge.py``); they start the cube on its edge
+EDGE_CONTROLLERS = ("edge-lqr",)
 
 
 class _PivotView:
@@ -46,7 +58,21 @@ class CubliContactSpec(CubliSpec):
     qpos_labels, qvel_labels, ctrl_labels = conventions.QPOS_LABELS, conventions.QVEL_LABELS, conventions.CTRL_LABELS
     attitude_is_pivot_ball = False
     estimated_velocities = ("body rates", "rad/s", slice(3, 6))
-    tilt_meaning = "from upright about the horizontal axis e_u of (4.139), at rest on the vertex"
+    tilt_meaning = ("from upright about the horizontal axis e_u of (4.139), at rest on the vertex; on the edge "
+                    "(contact.stance = edge, which edge-lqr selects) the angle phi about the edge from its upright")
+    controller_start_tilt_deg = {"edge-lqr": 5.0}
+
+    @property
+    def controllers(self) -> tuple[str, ...]:
+        """The Cubli's controllers, then the edge controllers (``none`` stays last)."""
+        names = super().controllers
+        return (*names[:-1], *EDGE_CONTROLLERS, names[-1])
+
+    def params_for_controller(self, controller: str, params: Params) -> Params:
+        """An edge controller's run stands on the edge: ``contact.stance = edge`` (recorded as an override)."""
+        if controller in EDGE_CONTROLLERS and params.contact.stance != "edge":
+            return params.with_overrides({"contact.stance": "edge"}, ("contact.stance=edge",))
+        return params
 
     def _controllers(self):
         import cubli_mj.controllers.cubli as controllers
@@ -54,6 +80,11 @@ class CubliContactSpec(CubliSpec):
         return controllers
 
     def make_controller(self, name: str, params: Params):
+        if name in EDGE_CONTROLLERS:
+            if params.contact.stance != "edge":
+                raise ParamError(f"controller {name!r} balances the cube on its edge: it needs contact.stance = edge "
+                                 "(cubli_mj.make and the CLI set it; a fleet or a controller built by hand must)")
+            return conventions.OnPivotState(EdgeLQR(analytic.EdgeModel.from_plant(CubliPlant.from_params(params))))
         return conventions.OnPivotState(super().make_controller(name, params))
 
     def make_estimator(self, name: str, params: Params):
@@ -65,13 +96,28 @@ class CubliContactSpec(CubliSpec):
 
     def initial_state(self, params: Params, tilt_deg: float, rng: np.random.Generator):
         """At rest tilted as the pivot model's start, its vertex O at the world origin, as deep in the floor as the
-        contact's load at that start makes it (:func:`builder.rest_height`); deterministic."""
-        qpos, qvel = conventions.contact_state(*pivot_conventions.initial_state(tilt_deg))
+        contact's load at that start makes it (:func:`builder.rest_height`); deterministic. On the edge
+        (``contact.stance = edge``): at rest turned by phi = ``tilt_deg`` about the edge (``analytic.contact_state``:
+        the edge along the world x axis from O at the origin), at its rest depth."""
+        if params.contact.stance == "edge":
+            if not abs(tilt_deg) < math.degrees(analytic.PHI_LIMIT):
+                raise ParamError(f"--tilt {tilt_deg:g}: on the edge the start phi must lie within +-45 deg (beyond, "
+                                 "a face is on the floor)")
+            qpos, qvel = analytic.contact_state(math.radians(tilt_deg))
+        else:
+            qpos, qvel = conventions.contact_state(*pivot_conventions.initial_state(tilt_deg))
         qpos[2] = builder.rest_height(self.contact_model(params), qpos, qvel)
         return qpos, qvel
 
     def tilt_rad(self, qpos) -> float:
         return conventions.tilt_of(qpos)
+
+    def tilt_function(self, params: Params):
+        """On the vertex the body diagonal's tilt (as the pivot model's); on the edge |phi| (``analytic.phi_of``),
+        so that a run on the edge has fallen (onto a face) at 45 deg."""
+        if params.contact.stance == "edge":
+            return lambda qpos: abs(analytic.phi_of(qpos[3:7]))  # elementwise: abs of a float or of an array
+        return self.tilt_rad
 
     def body_quaternion(self, qpos) -> np.ndarray:
         return np.asarray(qpos[3:7], dtype=float)
@@ -96,13 +142,30 @@ class CubliContactSpec(CubliSpec):
             "max_vertex_slip_m": float(slip.max()) if len(slip) else 0.0,
             "max_vertex_lift_m": float((position[:, 2] - position[0, 2]).max()) if len(slip) else 0.0,
             "floor_friction": params.contact.floor_friction,
+            "stance": params.contact.stance,
         })
+        if params.contact.stance == "edge" and len(slip):
+            heights = analytic.edge_vertex_heights(trajectory.qpos, params.structure.side_length)
+            details.update({
+                "final_phi_deg": math.degrees(analytic.phi_of(trajectory.qpos[-1, 3:7])),
+                "max_edge_vertex_height_m": float(heights.max()),
+            })
         return details
 
     def log_series(self, params: Params, trajectory) -> dict:
         series = super().log_series(params, _PivotView(trajectory))
         p = trajectory.qpos[:, :3]
         series["vertex position [mm]"] = {name: 1e3 * (p[:, k] - p[0, k]) for k, name in enumerate("xyz")}
+        if params.contact.stance == "edge":
+            # on the edge the run's tilt is |phi| (tilt_function), not the body diagonal's; q_e is relative to the
+            # vertex's q_u, which an edge run does not regulate to
+            q = trajectory.qpos[:, 3:7].T
+            phi = np.degrees(analytic.phi_of(q))
+            series["tilt [deg]"] = {"tilt": np.abs(phi)}
+            series.pop("q_e (vector part)", None)
+            series["phi about the edge [deg]"] = {"phi": phi}
+            series["edge vertex heights [um]"] = dict(zip(("O", "l e_3"), 1e6 * analytic.edge_vertex_heights(
+                trajectory.qpos, params.structure.side_length).T))
         return series
 
     def urdf_xml(self, params: Params) -> str:

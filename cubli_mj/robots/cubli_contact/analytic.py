@@ -1,0 +1,200 @@
+"""The Cubli balancing on an edge: the one-degree-of-freedom reduction of the contact model (numpy only).
+
+The cube stands on the edge along body axis 3 through the vertex O (Bobrow's body frame, Figs. 8, 17-19: O the
+origin, the axes along the three cube edges that meet there, wheel i spinning about axis i), both vertices of that
+edge, O and l e_3, on the floor. The edge stays where it is and the cube turns about it by the angle phi; wheel 3
+spins about the edge, wheels 1 and 2 (perpendicular to it) are at rest and carry no torque. The constants are the
+pivot model's (:class:`cubli_mj.robots.cubli.plant.CubliPlant`, Bobrow Table 1):
+
+* the body's angular velocity is omega = phi_dot e_3, so its kinetic energy, from the kinetic energy of the pivoted
+  Cubli with I_c-bar (4.86)-(4.88) (without the wheels' axial inertias) and the wheels' axial inertia I_w (4.85), is
+  T = 1/2 I_bar_33 phi_dot^2 + 1/2 I_w (phi_dot + theta_dot_3)^2, with I_bar_33 = I_bar_xx (4.87) (the diagonal of
+  I_c-bar is the same on every axis, by the cube's symmetry);
+* the centre of mass lies on the body diagonal, r_c = |r_c| (1, 1, 1)/sqrt(3) (4.95), at the distance
+  d = |r_c| sqrt(2/3) = m_bar l / (sqrt(2) m_c) from the edge (m_bar = m_s + 2 m_w (4.112), m_c (4.94)), so
+  V = m_c g d cos(phi);
+* the motor's torque tau_3 on the wheel (the reaction on the structure) and the wheel friction tau_f (4.123) do
+  the work (tau_3 - tau_f) d theta_3.
+
+Lagrange's equations give
+
+    I_bar_xx phi_ddot = m_c g d sin(phi) - tau_3 + tau_f(theta_dot_3),
+    I_w (phi_ddot + theta_ddot_3) = tau_3 - tau_f(theta_dot_3),
+
+the planar form of the Cubli's (4.119)-(4.121) (Bobrow's gyrostat with omega along one body axis, where the
+gyroscopic terms vanish). With Table 1: m_c g d = m_bar g l / sqrt(2) = 0.728 N m, I_bar_xx = 9.955e-3 kg m^2, so
+the upright edge is unstable with the open-loop pole sqrt(m_c g d / I_bar_xx) = 8.552 rad/s (and a zero pole of
+the wheel's rate).
+
+phi = 0 is the equilibrium: the centre of mass straight above the edge. Its attitude (body -> world) puts the edge
+along the world x axis and the centre of mass above it: R_edge = [y z x][u_1 u_2 e_3]^T, u_1,2 = (1, -+1, 0)/sqrt(2),
+that is R_edge u_1 = y, R_edge u_2 = z (up), R_edge e_3 = x; phi turns the cube about its edge,
+q(phi) = q_edge o rot(e_3, phi). Positive phi moves the centre of mass towards -y (R u_2 = cos(phi) z - sin(phi) y)
+and the gravity torque about x is then +m_c g d sin(phi).
+
+The state is x = (phi, phi_dot, theta_dot_3) (the wheel's angle theta_3 does not enter the dynamics; it is kept
+alongside in the conversions), the input u = tau_3.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cubli_mj import quaternion as quat
+from cubli_mj.elementwise import atan2
+from cubli_mj.integrate import rk4_step
+from cubli_mj.robots.cubli.plant import CubliPlant
+
+#: the edge's direction in the body frame (wheel 3's axis) and the body-frame unit vectors across it
+E3 = np.array([0.0, 0.0, 1.0])
+U1 = np.array([1.0, -1.0, 0.0]) / math.sqrt(2.0)
+U2 = np.array([1.0, 1.0, 0.0]) / math.sqrt(2.0)
+#: the edge's angle range: beyond +-45 deg a face lies on the floor
+PHI_LIMIT = math.pi / 4.0
+
+
+def _quaternion_of(R) -> np.ndarray:
+    """The unit quaternion [w, x, y, z] of a rotation matrix (Shepperd's method: the largest of the four
+    diagonal combinations first, so no division by a small number)."""
+    R = np.asarray(R, dtype=float)
+    t = np.trace(R)
+    candidates = [t, R[0, 0], R[1, 1], R[2, 2]]
+    k = int(np.argmax(candidates))
+    if k == 0:
+        w = 0.5 * math.sqrt(1.0 + t)
+        q = [w, (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w)]
+    elif k == 1:
+        x = 0.5 * math.sqrt(1.0 + 2 * R[0, 0] - t)
+        q = [(R[2, 1] - R[1, 2]) / (4 * x), x, (R[0, 1] + R[1, 0]) / (4 * x), (R[0, 2] + R[2, 0]) / (4 * x)]
+    elif k == 2:
+        y = 0.5 * math.sqrt(1.0 + 2 * R[1, 1] - t)
+        q = [(R[0, 2] - R[2, 0]) / (4 * y), (R[0, 1] + R[1, 0]) / (4 * y), y, (R[1, 2] + R[2, 1]) / (4 * y)]
+    else:
+        z = 0.5 * math.sqrt(1.0 + 2 * R[2, 2] - t)
+        q = [(R[1, 0] - R[0, 1]) / (4 * z), (R[0, 2] + R[2, 0]) / (4 * z), (R[1, 2] + R[2, 1]) / (4 * z), z]
+    q = np.array(q)
+    return q if q[0] >= 0 else -q
+
+
+def q_edge() -> np.ndarray:
+    """The attitude of the upright edge (phi = 0): R_edge = [y z x][u_1 u_2 e_3]^T (module docstring)."""
+    world = np.eye(3)
+    R = np.outer(world[1], U1) + np.outer(world[2], U2) + np.outer(world[0], E3)
+    return _quaternion_of(R)
+
+
+def q_of_phi(phi: float) -> np.ndarray:
+    """q(phi) = q_edge o rot(e_3, phi): the cube turned by ``phi`` [rad] about its edge."""
+    return quat.multiply(q_edge(), quat.from_axis_angle(E3, phi))
+
+
+def phi_of(q) -> float:
+    """phi [rad] of an attitude, from the world vertical seen in the body frame, up = R^T z (the third row of R):
+    at q(phi), up = R_3(-phi) u_2 = ((cos + sin), (cos - sin), 0)/sqrt(2), so phi = atan2(up_x - up_y, up_x + up_y).
+    It uses only where gravity points (what an accelerometer at rest tells), so a turn of the cube about the
+    vertical does not change it; plain floats, or elementwise (``cubli_mj/elementwise.py``: a fleet's transposed
+    quaternions give every run's phi)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    up_x, up_y = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x)
+    return atan2(up_x - up_y, up_x + up_y)
+
+
+def edge_tilt_of(q) -> float:
+    """How far the edge itself is from horizontal [rad]: the angle of e_3 from the horizontal plane (zero while both
+    its vertices are on the floor at the same depth)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return math.asin(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y))))  # (R e_3)_z
+
+
+@dataclass(frozen=True)
+class EdgeModel:
+    """The edge reduction's constants (module docstring) and its dynamics."""
+
+    I_bar: float  # I_bar_xx (4.87): the inertia of the structure and wheels about the edge, without the axial I_w
+    I_w: float  # wheel 3's axial inertia (4.85)
+    m_c: float  # total mass (4.94)
+    d: float  # distance of the centre of mass from the edge, |r_c| sqrt(2/3) (4.95)
+    g: float
+    tau_c: float = 0.0  # wheel friction (4.123)
+    b_w: float = 0.0
+    c_d: float = 0.0
+
+    @classmethod
+    def from_plant(cls, plant: CubliPlant) -> "EdgeModel":
+        d = plant.m_bar * plant.l / (math.sqrt(2.0) * plant.m_c)  # = |r_c| sqrt(2/3), (4.95)
+        return cls(plant.I_bar_xx, plant.I_w, plant.m_c, d, plant.g, plant.tau_c, plant.b_w, plant.c_d)
+
+    @property
+    def gravity_stiffness(self) -> float:
+        """m_c g d = m_bar g l / sqrt(2) [N m/rad]: the gravity torque per radian at the upright edge."""
+        return self.m_c * self.g * self.d
+
+    @property
+    def pole(self) -> float:
+        """The open-loop unstable pole sqrt(m_c g d / I_bar_xx) [rad/s]."""
+        return math.sqrt(self.gravity_stiffness / self.I_bar)
+
+    def wheel_friction(self, theta_dot_3: float) -> float:
+        """tau_f (4.123): sign(w) (tau_c + b_w |w| + c_d w^2)."""
+        w = theta_dot_3
+        return math.copysign(self.tau_c + self.b_w * abs(w) + self.c_d * w * w, w) if w else 0.0
+
+    def accelerations(self, phi: float, phi_dot: float, theta_dot_3: float, tau_3: float) -> tuple[float, float]:
+        """(phi_ddot, theta_ddot_3) of the equations of motion (module docstring)."""
+        del phi_dot  # no velocity terms: the rotation is about a fixed axis
+        net = tau_3 - self.wheel_friction(theta_dot_3)
+        phi_ddot = (self.gravity_stiffness * math.sin(phi) - net) / self.I_bar
+        return phi_ddot, net / self.I_w - phi_ddot
+
+    def f(self, x, u) -> np.ndarray:
+        """x' = f(x, u) with x = (phi, phi_dot, theta_dot_3), u = tau_3."""
+        phi_ddot, theta_ddot = self.accelerations(x[0], x[1], x[2], float(np.ravel([u])[0]))
+        return np.array([x[1], phi_ddot, theta_ddot])
+
+    def linearization(self) -> tuple[np.ndarray, np.ndarray]:
+        """(A, B) at the upright edge (phi = 0, at rest, no friction: sin(phi) ~ phi) for x = (phi, phi_dot,
+        theta_dot_3), u = tau_3: eigenvalues +-pole and 0."""
+        a = self.gravity_stiffness / self.I_bar
+        A = np.array([[0.0, 1.0, 0.0], [a, 0.0, 0.0], [-a, 0.0, 0.0]])
+        B = np.array([[0.0], [-1.0 / self.I_bar], [1.0 / self.I_w + 1.0 / self.I_bar]])
+        return A, B
+
+    def simulate(self, x0, duration: float, dt: float = 1e-3, tau_3: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """RK4 at the step ``dt`` from ``x0`` with a constant torque: (t (N,), x (N, 3))."""
+        n = int(round(duration / dt))
+        x = np.empty((n + 1, 3))
+        x[0] = x0
+        for k in range(n):
+            x[k + 1] = rk4_step(self.f, x[k], tau_3, dt)
+        return dt * np.arange(n + 1), x
+
+
+# --- the contact model's state on its edge (conventions.py: qpos = [x, y, z, q, theta], qvel = [v, omega, ...]) --
+
+def contact_state(phi: float, phi_dot: float = 0.0, theta_dot_3: float = 0.0, theta_3: float = 0.0,
+                  z: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(qpos, qvel) of the contact model on its edge: the vertex O at (0, 0, z) (the edge along the world x axis
+    from O), the attitude q(phi), the body rate phi_dot about e_3, wheel 3 at theta_3 turning at theta_dot_3
+    relative to the structure, wheels 1 and 2 at rest. O lies on the edge, which does not move: its velocity is
+    zero."""
+    qpos = np.concatenate([[0.0, 0.0, z], q_of_phi(phi), [0.0, 0.0, theta_3]])
+    qvel = np.array([0.0, 0.0, 0.0, 0.0, 0.0, phi_dot, 0.0, 0.0, theta_dot_3])
+    return qpos, qvel
+
+
+def edge_state(qpos, qvel) -> np.ndarray:
+    """(phi, phi_dot, theta_dot_3) of a contact model state (:func:`phi_of`; the body rate about e_3; wheel 3's
+    rate): the inverse of :func:`contact_state` on the edge, and its projection elsewhere."""
+    return np.array([phi_of(qpos[3:7]), float(qvel[5]), float(qvel[8])])
+
+
+def edge_vertex_heights(qpos, side_length: float) -> np.ndarray:
+    """(N, 2) heights [m] of the edge's two vertices, O and l e_3, over a trajectory's qpos (N, 10): both below
+    zero (in the floor by the contact's penetration) while the cube stands on its edge."""
+    qpos = np.atleast_2d(qpos)
+    x, y = qpos[:, 4], qpos[:, 5]
+    far = qpos[:, 2] + side_length * (1.0 - 2.0 * (x * x + y * y))  # z of O + R l e_3
+    return np.stack([qpos[:, 2], far], axis=1)
