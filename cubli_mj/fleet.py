@@ -245,13 +245,13 @@ class FleetResult:
         return ~self.diverged & (self.final_tilt_deg <= self.settling_band_deg)
 
 
-def _wheel_speed_of(model) -> Callable | None:
+def wheel_speed_of(model) -> Callable | None:
     """``qvel (N, nv) -> (N, nu)`` MuJoCo's actuator_velocity (gear x joint rate) when every actuator drives a
     hinge or a slide directly, so the fleet need not have MuJoCo compute the velocity stage after each step;
     None otherwise (then MuJoCo's own is read)."""
     joint, one_dof = mujoco.mjtTrn.mjTRN_JOINT, (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
-    if not all(model.actuator_trntype[a] == joint and model.jnt_type[model.actuator_trnid[a, 0]] in one_dof
-               for a in range(model.nu)):
+    if not all(model.actuator_trntype[a] == joint and int(model.jnt_type[model.actuator_trnid[a, 0]]) in one_dof
+               for a in range(model.nu)):  # (int: a numpy integer is never "in" a tuple of MuJoCo's enums)
         return None
     dofs = np.array([model.jnt_dofadr[model.actuator_trnid[a, 0]] for a in range(model.nu)])
     gear = model.actuator_gear[:, 0].copy()
@@ -421,7 +421,7 @@ class Fleet:
         qpos, qvel, ctrl, clock = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl"), b.bind("time")
         qpos[:], qvel[:] = qpos0, qvel0
         ctrl[:] = 0.0
-        wheel_speed = _wheel_speed_of(m)
+        wheel_speed = wheel_speed_of(m)
         # with an estimator, the sensors must be current after each step (cubli_mj/fleet_estimation.py)
         stage = mujoco.mjtStage.mjSTAGE_NONE if wheel_speed is not None and not self.estimating else \
             mujoco.mjtStage.mjSTAGE_VEL

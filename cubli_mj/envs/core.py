@@ -25,6 +25,7 @@ import mujoco
 import numpy as np
 
 from cubli_mj.envs import tasks as T
+from cubli_mj.fleet import wheel_speed_of
 from cubli_mj.params import ParamError
 from cubli_mj.robots import get_robot
 from cubli_mj.sim import make, resolve_params
@@ -69,18 +70,6 @@ def base_params(task: T.Task, params=None, overrides: Sequence[str] = (), sensor
             raise ParamError(f"sensor_noise: the {spec.name} has no sensor models")
         extra.append(f"sensors.noise={'true' if sensor_noise else 'false'}")
     return resolve_params(spec, params, extra)
-
-
-def wheel_speed_function(model):
-    """``qvel (n, nv) -> (n, nu)`` MuJoCo's actuator_velocity (gear x joint rate) when every actuator drives a hinge
-    directly; False otherwise."""
-    hinge = mujoco.mjtJoint.mjJNT_HINGE
-    if not all(model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT
-               and model.jnt_type[model.actuator_trnid[a, 0]] == hinge for a in range(model.nu)):
-        return False
-    dofs = np.array([model.jnt_dofadr[model.actuator_trnid[a, 0]] for a in range(model.nu)])
-    gear = model.actuator_gear[:, 0].copy()
-    return lambda qvel: gear * qvel[:, dofs]
 
 
 class TaskRun:
@@ -309,10 +298,10 @@ class TaskRun:
         """The motors' wheel rates at the current state (MuJoCo's actuator_velocity, which mj_step leaves at the
         state before its last substep): gear x joint rate for actuators on hinges, else the velocity stage."""
         m, d = self.sim.model, self.sim.data
-        fn = self._speed_fns.get(id(m))
-        if fn is None:
-            fn = self._speed_fns[id(m)] = wheel_speed_function(m)
-        if fn is not False:
+        if id(m) not in self._speed_fns:
+            self._speed_fns[id(m)] = wheel_speed_of(m)
+        fn = self._speed_fns[id(m)]
+        if fn is not None:
             return fn(d.qvel[None])[0]
         if self.sim.env_estimation is None:  # (with an estimator the stages were computed above)
             mujoco.mj_fwdPosition(m, d)

@@ -33,9 +33,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from cubli_mj.envs import tasks as T
-from cubli_mj.envs.core import ACTIONS, base_params, wheel_speed_function
+from cubli_mj.envs.core import ACTIONS, base_params
 from cubli_mj.envs.gym_env import observation_bounds
-from cubli_mj.fleet import Fleet, limit_torques
+from cubli_mj.fleet import Fleet, limit_torques, wheel_speed_of
 from cubli_mj.params import ParamError
 from cubli_mj.simulation import control_callback
 
@@ -94,8 +94,8 @@ class FleetVectorEnv(VectorEnv):
         self.single_action_space = gym.spaces.Box(-limit, limit, (self.nu,), dtype=np.float64)
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
-        self._speed = wheel_speed_function(m)
-        if self._speed is False:
+        self._speed = wheel_speed_of(m)
+        if self._speed is None:
             raise ParamError(f"FleetVectorEnv: the {fleet.robot.name}'s motors do not drive hinges "
                              "(e.g. the Kugle's thesis model); use model.variant=exact or the single environment")
         b = fleet.batch
