@@ -287,7 +287,7 @@ def expected_entities(model, series, root="") -> list[str]:
     bodies = [f"/{root}world/{names[b]}" for b in range(1, model.nbody)]
     geoms = [f"/{root}world/{names[model.geom_bodyid[g]] if model.geom_bodyid[g] else 'floor'}/{model.geom(g).name}"
              for g in range(model.ngeom) if model.geom_group[g] < rerun_log.FIRST_HIDDEN_GEOM_GROUP
-             and model.geom_type[g] not in (mujoco.mjtGeom.mjGEOM_HFIELD, mujoco.mjtGeom.mjGEOM_SDF)]
+             and int(model.geom_type[g]) not in (mujoco.mjtGeom.mjGEOM_HFIELD, mujoco.mjtGeom.mjGEOM_SDF)]
     lines = [f"/{root}plots/{rerun_log.slug(panel)}/{line}" for panel, ls in series.items() for line in ls]
     vectors = [f"/{root}world/vectors/{n}" for n in
                [*(f"torque_{i + 1}" for i in range(model.nu)), *VECTOR_NAMES]]
