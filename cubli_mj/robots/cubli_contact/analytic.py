@@ -105,7 +105,7 @@ def phi_of(q) -> float:
 def edge_tilt_of(q) -> float:
     """How far the edge itself is from horizontal [rad]: the angle of e_3 from the horizontal plane (zero while both
     its vertices are on the floor at the same depth)."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
+    x, y = q[1], q[2]
     return math.asin(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y))))  # (R e_3)_z
 
 
