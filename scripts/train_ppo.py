@@ -103,7 +103,9 @@ def sb3_vec_env(venv, options: dict):
             setattr(venv, attr_name, value)
 
         def env_method(self, method_name, *args, indices=None, **kwargs):
-            raise NotImplementedError
+            # SB3 calls this only for per-episode wrappers' methods, which one fleet-backed env does not have
+            raise AttributeError(f"env_method({method_name!r}): the fleet vector env runs every episode in one "
+                                 "object and has no per-episode methods")
 
         def env_is_wrapped(self, wrapper_class, indices=None):
             return [False] * len(self._indices(indices))
