@@ -85,7 +85,6 @@ model; ``cubli-mj crosscheck kugle`` against the ``exact`` MuJoCo model and a Ne
 
 from __future__ import annotations
 
-import argparse
 import importlib.util
 import random
 import sys
@@ -348,22 +347,7 @@ def generate() -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=DEFAULT_OUT,
-                    help=f"output file (default {DEFAULT_OUT.relative_to(ROOT)})")
-    ap.add_argument("--check", action="store_true", help="do not write; exit 1 if the output file differs")
-    args = ap.parse_args(argv)
-    text = generate()
-    if args.check:
-        current = args.out.read_text(encoding="utf-8") if args.out.exists() else None
-        if current != text:
-            print(f"{args.out}: stale; regenerate with `{COMMAND}`", file=sys.stderr)
-            return 1
-        print(f"{args.out}: up to date")
-        return 0
-    args.out.write_text(text, encoding="utf-8")
-    print(f"wrote {args.out}")
-    return 0
+    return base.write_or_check(generate, DEFAULT_OUT, COMMAND, __doc__.splitlines()[0], argv)
 
 
 if __name__ == "__main__":

@@ -390,23 +390,29 @@ def generate() -> str:
     return "".join(parts)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=DEFAULT_OUT,
-                    help=f"output file (default {DEFAULT_OUT.relative_to(ROOT)})")
+def write_or_check(generate_text, out_default: Path, command: str, description: str, argv=None) -> int:
+    """The command line of a model-generating script: write the generated module (``--out`` elsewhere), or with
+    ``--check`` exit 1 if the file differs from what would be written."""
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("--out", type=Path, default=out_default,
+                    help=f"output file (default {out_default.relative_to(ROOT)})")
     ap.add_argument("--check", action="store_true", help="do not write; exit 1 if the output file differs")
     args = ap.parse_args(argv)
-    text = generate()
+    text = generate_text()
     if args.check:
         current = args.out.read_text(encoding="utf-8") if args.out.exists() else None
         if current != text:
-            print(f"{args.out}: stale; regenerate with `{COMMAND}`", file=sys.stderr)
+            print(f"{args.out}: stale; regenerate with `{command}`", file=sys.stderr)
             return 1
         print(f"{args.out}: up to date")
         return 0
     args.out.write_text(text, encoding="utf-8")
     print(f"wrote {args.out}")
     return 0
+
+
+def main(argv=None) -> int:
+    return write_or_check(generate, DEFAULT_OUT, COMMAND, __doc__.splitlines()[0], argv)
 
 
 if __name__ == "__main__":
