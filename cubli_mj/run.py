@@ -58,7 +58,8 @@ class TrajectorySpool:
     After the run, ``diverged``, ``divergence_reason``, ``wall_time_s`` and ``warnings`` are the run's and
     ``tail`` holds the last TAIL_ROWS rows (in memory)."""
 
-    FIELDS = ("t", "qpos", "qvel", "ctrl", "controller_ctrl", "wheel_speed", "estimated_qpos", "estimated_qvel")
+    FIELDS = ("t", "qpos", "qvel", "ctrl", "controller_ctrl", "wheel_speed", "estimated_qpos", "estimated_qvel",
+              "qfrc_applied")
 
     def __init__(self, folder: Path):
         self.folder = Path(folder)
@@ -122,7 +123,8 @@ class TrajectorySpool:
                              joint_names=self.joint_names, actuator_names=self.actuator_names,
                              diverged=self.diverged, divergence_reason=self.divergence_reason,
                              wall_time_s=self.wall_time_s, warnings=self.warnings,
-                             estimated_qpos=part.get("estimated_qpos"), estimated_qvel=part.get("estimated_qvel"))
+                             estimated_qpos=part.get("estimated_qpos"), estimated_qvel=part.get("estimated_qvel"),
+                             qfrc_applied=part.get("qfrc_applied"))
             del part  # before the next chunk is read
 
     def load(self) -> Trajectory:
@@ -378,7 +380,8 @@ class Run:
     def series(self) -> dict[str, np.ndarray]:
         """Every recorded series by name, as ``trajectory.npz`` holds them: ``t`` [s], ``qpos``, ``qvel``,
         ``ctrl`` and ``ctrl_requested`` [N m], ``wheel_speed`` [rad/s], ``tilt_deg`` [deg], with an estimator
-        ``estimated_qpos`` and ``estimated_qvel``; and the names: ``joint_names``, ``actuator_names`` and the
+        ``estimated_qpos`` and ``estimated_qvel``, with brakes (the Cubli on a floor's jump-up) ``qfrc_applied``
+        (their joint-space torques, nv entries) [N m]; and the names: ``joint_names``, ``actuator_names`` and the
         layout labels ``qpos_labels``, ``qvel_labels``, ``ctrl_labels`` (when they describe this model)."""
         if self._series is None:
             traj = self.trajectory
@@ -386,6 +389,8 @@ class Run:
                       "ctrl_requested": traj.controller_ctrl, "wheel_speed": traj.wheel_speed}
             if traj.estimated_qpos is not None:
                 arrays.update(estimated_qpos=traj.estimated_qpos, estimated_qvel=traj.estimated_qvel)
+            if traj.qfrc_applied is not None:
+                arrays["qfrc_applied"] = traj.qfrc_applied
             arrays["tilt_deg"] = np.degrees([self._tilt_rad(q) for q in traj.qpos])
             arrays["joint_names"] = np.array(traj.joint_names)
             arrays["actuator_names"] = np.array(traj.actuator_names)
@@ -503,6 +508,8 @@ class Run:
                   ("wheel_speed", "wheel_speed")]
         if spool.estimated:
             fields += [("estimated_qpos", "estimated_qpos"), ("estimated_qvel", "estimated_qvel")]
+        if "qfrc_applied" in spool.widths:
+            fields.append(("qfrc_applied", "qfrc_applied"))
         fields.append(("tilt_deg", "tilt_deg"))
         write_npz_stream(path, [(key, spool.path(name), spool.n, spool.widths[name], spool.ndims[name])
                                 for key, name in fields], self._names())

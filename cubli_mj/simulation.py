@@ -131,6 +131,8 @@ class Trajectory:
     # what the estimator told the controller (same layouts as qpos/qvel), when the run had one
     estimated_qpos: np.ndarray | None = None
     estimated_qvel: np.ndarray | None = None
+    # the joint-space forces (nv) a recording constraint applied at each sample (the Cubli on a floor's brakes)
+    qfrc_applied: np.ndarray | None = None
 
 
 class Simulation:
@@ -138,7 +140,9 @@ class Simulation:
 
     ``passive(qpos, qvel, qfrc_applied)`` (optional) writes extra physical forces at every dynamics
     evaluation; ``constraint(m, d)`` (optional) runs after it and after the controller at every dynamics
-    evaluation; ``tilt_rad(qpos)`` gives the robot's tilt for the divergence check.
+    evaluation; ``tilt_rad(qpos)`` gives the robot's tilt for the divergence check. A constraint with ``reset()``
+    is reset at the start of each run, and one with ``record(d, out)`` (writing the joint-space forces it applies
+    at ``d``'s time and state into ``out``, nv entries) has them recorded as the trajectory's ``qfrc_applied``.
     """
 
     def __init__(
@@ -296,6 +300,8 @@ class Simulation:
         estimating = self.estimator is not None
         est_qpos_rec = np.empty((rows, m.nq)) if estimating else None
         est_qvel_rec = np.empty((rows, m.nv)) if estimating else None
+        record_applied = getattr(self.constraint, "record", None)
+        applied_rec = np.empty((rows, m.nv)) if record_applied is not None else None
         joint_names = [m.joint(j).name for j in range(m.njnt)]
         actuator_names = [m.actuator(a).name for a in range(m.nu)]
 
@@ -306,7 +312,8 @@ class Simulation:
                 controller_ctrl=take(req_rec), wheel_speed=take(speed_rec), joint_names=joint_names,
                 actuator_names=actuator_names, diverged=False, divergence_reason="", wall_time_s=0.0,
                 estimated_qpos=take(est_qpos_rec) if estimating else None,
-                estimated_qvel=take(est_qvel_rec) if estimating else None)
+                estimated_qvel=take(est_qvel_rec) if estimating else None,
+                qfrc_applied=take(applied_rec) if applied_rec is not None else None)
 
         self.start()
         diverged, reason = False, ""
@@ -331,6 +338,8 @@ class Simulation:
                         req_rec[rec] = self._requested
                         if estimating:
                             est_qpos_rec[rec], est_qvel_rec[rec] = self._estimate
+                        if applied_rec is not None:
+                            record_applied(d, applied_rec[rec])
                         rec += 1
                         qpos = d.qpos.tolist()
                         # a NaN or inf anywhere makes the sum non-finite (cheaper than np.isfinite on small arrays)
@@ -384,6 +393,9 @@ class Simulation:
         if self.estimator is not None:
             self._start_estimator()
         self.controller.reset()
+        reset = getattr(self.constraint, "reset", None)
+        if reset is not None:
+            reset()
         self._requested[:] = [0.0] * self.model.nu
         self._commanded[:] = [0.0] * self.model.nu
         self._next_tick = self.data.time

@@ -36,7 +36,7 @@ LAYER_RULES = [
     *[(p, 1, L1) for p in ("cubli_mj.mjcf_util", "cubli_mj.urdf_util", "cubli_mj.native", "cubli_mj.robots.*.builder",
                            "cubli_mj.robots.*.exact",
                            "cubli_mj.robots.*.urdf", "cubli_mj.robots.*.rollers", "cubli_mj.robots.*.estimation",
-                           "cubli_mj.robots.*.pivot_force",
+                           "cubli_mj.robots.*.pivot_force", "cubli_mj.robots.*.brakes",
                            "cubli_mj.simulation", "cubli_mj.disturbances",
                            "cubli_mj.mujoco_runs", "cubli_mj.linearization", "cubli_mj.checks", "cubli_mj.plots",
                            "cubli_mj.rerun_log")],

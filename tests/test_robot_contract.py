@@ -59,7 +59,8 @@ def test_each_controller_balances_from_its_start(default_runs, robot, controller
     run = default_runs[(robot, controller)]
     s = run.summary
     spec = get_robot(robot)
-    assert s["requested_tilt_deg"] == spec.start_tilt_deg(controller) > 0
+    # it starts away from upright (the jump-up's start, tilt 0 of its face stance, is 54.7 deg from the vertex's)
+    assert s["requested_tilt_deg"] == spec.start_tilt_deg(controller) and s["initial_tilt_deg"] > 0
     assert not s["diverged"], s["divergence_reason"]
     assert s["final_tilt_deg"] < 1.0 and s["max_tilt_deg"] == pytest.approx(s["initial_tilt_deg"])
 

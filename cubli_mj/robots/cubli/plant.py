@@ -63,8 +63,16 @@ SCHEMA = {
         "cone": Field(str, check=("elliptic", "pyramidal"), doc="friction cone"),
         "solver_iterations": Field(float, "", "positive", "Newton solver iterations (a whole number)"),
         "noslip_iterations": Field(float, "", "nonnegative", "noslip solver iterations (a whole number)"),
-        "stance": Field(str, check=("vertex", "edge"), doc="what a run's start stands on: the vertex O, or the edge "
-                        "along body axis 3 (the edge controllers select it)"),
+        "stance": Field(str, check=("vertex", "edge", "face"), doc="what a run's start stands on: the vertex O, the "
+                        "edge along body axis 3 (the edge controllers select it), or a face at that edge (jump-up)"),
+    }),
+    # the wheel brakes of the cubli-contact model (its jump-up, docs/cubli-contact.md); the pivot model ignores it
+    "brake": optional({
+        "max_torque": Field(float, "N m", "positive", "the most torque a brake exerts on its wheel, T_b"),
+        "engagement_time": Field(float, "s", "nonnegative", "time from a brake command to the full torque "
+                                 "(a linear ramp of the pad force), t_e"),
+        "stick_time_constant": Field(float, "s", "positive", "time constant of the regularized stick of a "
+                                     "slipping brake near zero slip (>= 2 timestep), tau_s"),
     }),
     "simulation": SIMULATION_SECTION,
     "sensors": SENSORS_SECTION,
@@ -92,6 +100,14 @@ SCHEMA = {
         "backstepping_beta": Field(float, "", "positive", "backstepping gain beta"),
         "backstepping_gamma": Field(float, "", "positive", "backstepping gain gamma"),
         "backstepping_delta": Field(float, "", "nonnegative", "backstepping gain delta"),
+        "jump_speed_margin": Field(float, "", "positive", "jump-up: wheel speed before a brake over the closed "
+                                   "form's smallest speed that rises (> 1)"),
+        "jump_catch_deg": Field(float, "deg", "positive", "jump-up: how close to the balance point a rise hands "
+                                "over to the balancing law"),
+        "jump_edge_balance_s": Field(float, "s", "positive", "jump-up: time balancing on the edge before the "
+                                     "spin-up for the corner"),
+        "jump_corner_spin_torque": Field(float, "N m", "positive", "jump-up: motor torque of each of wheels 1 "
+                                         "and 2 while spinning up on the edge"),
     }),
 }
 

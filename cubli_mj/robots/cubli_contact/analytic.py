@@ -198,3 +198,138 @@ def edge_vertex_heights(qpos, side_length: float) -> np.ndarray:
     x, y = qpos[:, 4], qpos[:, 5]
     far = qpos[:, 2] + side_length * (1.0 - 2.0 * (x * x + y * y))  # z of O + R l e_3
     return np.stack([qpos[:, 2], far], axis=1)
+
+
+# --- the jump: rising from a face to the edge, and from the edge to the corner, by braking spinning wheels ------
+
+#: the angle from the balance point at which the jumps start: a face on the floor (45 deg about the edge), and the
+#: edge on the floor (the body diagonal acos(sqrt(2/3)) = 35.26 deg from the vertical through O)
+FACE_ANGLE = math.pi / 4.0
+EDGE_ANGLE = math.acos(math.sqrt(2.0 / 3.0))
+
+
+@dataclass(frozen=True)
+class Rise:
+    """A jump as a planar swing about a fixed axis through the contact, the braked wheels acting as one equivalent
+    wheel about that axis (issue 14 item 4; the derivation and the numbers are in docs/cubli-contact.md).
+
+    ``model`` is the swing's :class:`EdgeModel`: I_bar the inertia about the axis without the braked wheels' axial
+    inertias, I_w the equivalent wheel's inertia about the axis, d the distance of the centre of mass from the axis;
+    the swing angle theta is measured from the balance point (the centre of mass above the axis) and starts at
+    rest at ``start_angle`` on the floor. The braked wheels turn at omega each and the equivalent wheel at
+    s = ``wheel_factor`` omega (its momentum I_w s is theirs along the axis), and a brake torque T on each of them is
+    ``wheel_factor`` T on it.
+
+    **Closed form.** A short brake hands the wheel's momentum about the axis to the whole cube: gravity's torque
+    about the axis is finite, so over a brake of vanishing duration the angular momentum about it is conserved,
+    I_w s = (I_bar + I_w) theta_dot+ (the wheel locked to the structure afterwards). The cube then rises if its
+    kinetic energy lifts the centre of mass from d cos(theta_0) to d above the axis,
+    1/2 (I_bar + I_w) theta_dot+^2 >= m_c g d (1 - cos theta_0), so the smallest wheel speed is
+
+        s* = sqrt(2 m_c g d (1 - cos theta_0) (I_bar + I_w)) / I_w,   omega* = s* / wheel_factor.
+
+    The brake's energy loss, 1/2 I_w s^2 - 1/2 (I_bar + I_w) theta_dot+^2, is the plastic collision's (a fraction
+    I_bar / (I_bar + I_w) of the wheel's energy is lost in the brake)."""
+
+    name: str
+    model: EdgeModel
+    start_angle: float
+    wheel_factor: float
+
+    @classmethod
+    def face_to_edge(cls, plant: CubliPlant) -> "Rise":
+        """From the face (both faces at the edge along e_3 are at 45 deg of its phi) onto the edge along e_3 by
+        wheel 3 (its axis is parallel to the edge): :class:`EdgeModel` itself, the centre of mass at
+        d = |r_c| sqrt(2/3) from the edge and d cos 45 deg = |r_c| / sqrt(3) above the floor on the face."""
+        return cls("face to edge", EdgeModel.from_plant(plant), FACE_ANGLE, 1.0)
+
+    @classmethod
+    def edge_to_corner(cls, plant: CubliPlant) -> "Rise":
+        """From the edge along e_3 (balanced, phi = 0) onto the vertex O: about the horizontal axis through O across
+        the edge, n = -u_1 = (-e_1 + e_2)/sqrt(2) in the body frame (world -y at phi = 0; a turn about it lifts the
+        vertex l e_3). n is a principal axis of I_c-bar (it is normal to the diagonal (1, 1, 1), and I_c-bar's
+        off-diagonal entries are all I_bar_xy), with the moment I_bar_xx - I_bar_xy (4.87)-(4.88), and the centre of
+        mass moves in the plane normal to n, so the swing stays planar. Wheels 1 and 2 turn at omega_1 = -omega,
+        omega_2 = +omega: their momentum I_w (omega_1 e_1 + omega_2 e_2) = sqrt(2) I_w omega n is along n, and their
+        axial inertias give I_w/2 + I_w/2 = I_w about n; so the equivalent wheel has I_w, s = sqrt(2) omega, and a
+        brake torque T on each is sqrt(2) T about n (wheel 3, along the edge, does not take part). The centre of
+        mass is at |r_c| (4.95) from O, on the diagonal at acos(sqrt(2/3)) = 35.26 deg from the vertical on the
+        edge."""
+        model = EdgeModel(plant.I_bar_xx - plant.I_bar_xy, plant.I_w, plant.m_c, plant.r_c, plant.g)
+        return cls("edge to corner", model, EDGE_ANGLE, math.sqrt(2.0))
+
+    @property
+    def height_gain(self) -> float:
+        """Delta h = d (1 - cos theta_0) [m]: how far the centre of mass rises."""
+        return self.model.d * (1.0 - math.cos(self.start_angle))
+
+    @property
+    def rate_after_brake(self) -> float:
+        """theta_dot+ [rad/s] the rise needs right after an impulsive brake: sqrt(2 m_c g Delta h / (I_bar + I_w))."""
+        m = self.model
+        return math.sqrt(2.0 * m.m_c * m.g * self.height_gain / (m.I_bar + m.I_w))
+
+    @property
+    def closed_form_speed(self) -> float:
+        """omega* [rad/s], each braked wheel's smallest speed that rises (class docstring)."""
+        m = self.model
+        return (m.I_bar + m.I_w) * self.rate_after_brake / m.I_w / self.wheel_factor
+
+    def wheel_inertia_for(self, speed: float) -> float:
+        """The wheel inertia I_w [kg m^2] whose omega* is ``speed`` (the other constants kept): the positive root of
+        (k I_w omega)^2 = 2 m_c g Delta h (I_bar + I_w)."""
+        m = self.model
+        a, e = (self.wheel_factor * speed) ** 2, 2.0 * m.m_c * m.g * self.height_gain
+        return (e + math.sqrt(e * e + 4.0 * a * e * m.I_bar)) / (2.0 * a)
+
+    @property
+    def gravity_torque_at_start(self) -> float:
+        """m_c g d sin(theta_0) [N m]: what holds the cube on the floor, and what a brake of finite duration works
+        against while it hands the momentum over (each millisecond of it costs this x 1 ms of momentum)."""
+        m = self.model
+        return m.m_c * m.g * m.d * math.sin(self.start_angle)
+
+    def swing(self, speed: float, brake, dt: float = 1e-4, duration: float = 1.0):
+        """The swing after the brakes are applied at t = 0 to wheels at ``speed`` [rad/s] (towards the rise), the
+        cube at rest at the start angle: RK4 at ``dt`` of (theta, theta_dot, s) with the floor holding the cube
+        while the net torque presses it down (theta stays at theta_0, the wheel alone decelerates) and the brake
+        law of ``brake`` (:class:`~cubli_mj.robots.cubli_contact.plant.BrakeSettings`) on each braked wheel.
+        Returns the smallest angle reached [rad] (below zero: it went over the balance point) and the time [s]."""
+        m, k, theta0 = self.model, self.wheel_factor, self.start_angle
+        stiffness = m.gravity_stiffness
+
+        def f(x, t):
+            theta, theta_dot, s = x
+            e = brake.engagement(0.0, 1.0, t)
+            tau = k * brake.torque(e, s / k)  # on the equivalent wheel, from the structure
+            theta_ddot = (stiffness * math.sin(theta) - tau) / m.I_bar
+            if theta >= theta0 and theta_ddot >= 0.0 and theta_dot >= 0.0:
+                theta_ddot = 0.0  # on the floor: the floor takes the push, the structure stays
+            return np.array([theta_dot, theta_ddot, tau / m.I_w - theta_ddot])
+
+        x = np.array([theta0, 0.0, -k * speed])
+        lowest, t_low, t = theta0, 0.0, 0.0
+        for _ in range(int(round(duration / dt))):
+            k1 = f(x, t)
+            k2 = f(x + 0.5 * dt * k1, t + 0.5 * dt)
+            k3 = f(x + 0.5 * dt * k2, t + 0.5 * dt)
+            k4 = f(x + dt * k3, t + dt)
+            x = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            x[0] = min(x[0], theta0)
+            t += dt
+            if x[0] < lowest:
+                lowest, t_low = float(x[0]), t
+            if x[0] < 0.0 or (x[1] > 0.0 and x[0] > lowest):
+                break  # over the top, or falling back
+        return lowest, t_low
+
+    def smallest_speed(self, brake, lo: float, hi: float, tol: float = 0.01, dt: float = 1e-4) -> float:
+        """The smallest wheel speed [rad/s] in [lo, hi] whose :meth:`swing` goes over the balance point, by
+        bisection to ``tol``."""
+        while hi - lo > tol:
+            mid = 0.5 * (lo + hi)
+            if self.swing(mid, brake, dt)[0] < 0.0:
+                hi = mid
+            else:
+                lo = mid
+        return hi

@@ -64,6 +64,8 @@ class OnPivotState:
         self.name = controller.name
         self.gains = getattr(controller, "gains", None)
         self.elementwise = getattr(controller, "elementwise", False)
+        # a braking controller's commands (the same list, updated in place at each tick), for the wheel brakes
+        self.brake = getattr(controller, "brake", None)
 
     def reset(self) -> None:
         self.controller.reset()
