@@ -19,6 +19,10 @@ Entity layout::
     world/vectors/gravity         Arrows3D: the robot's weight m g, drawn from its centre of mass
     world/vectors/com             Points3D: the robot's centre of mass
     world/vectors/scales          static TextDocument (markdown) and AnyValues: the arrows' scales
+    world/contacts/points         Points3D over sim_time (the scene's frames): the contact points of a model with
+                                  explicit contact pairs (the Cubli on a floor), from MuJoCo's forward dynamics of
+                                  the recorded state, ``ctrl`` and ``qfrc_applied`` (the brakes)
+    world/contacts/forces         Arrows3D: the force on each contact's second geom (the cube), drawn from its point
     plots/<panel slug>/<line>     Scalars over sim_time (every sample), named by a static SeriesLines
 
 Several runs of one recording (:func:`write_runs_rrd`) each get this layout under ``<label slug>/``.
@@ -38,7 +42,8 @@ Scales: an arrow is its quantity divided by a scale in quantity units per metre 
 that a full-scale value is about ``VECTOR_LENGTH_FRACTION`` of ``model.stat.extent`` long, rounded up to 1, 2
 or 5 x 10^k: torques in N m/m (full scale: the largest torque of the run's frames, or if there is none the
 largest ``|ctrlrange| x |gear|`` of the actuators), angular momentum in N m s/m (full scale: its largest
-value in the run's frames) and gravity in N/m (full scale: m |g|). They are logged in ``world/vectors/scales``
+value in the run's frames), gravity in N/m (full scale: m |g|) and contact forces in N/m (full scale: the largest
+contact force in the run's frames, or m |g| if smaller). They are logged in ``world/vectors/scales``
 (its text, and the AnyValues ``torque_n_m_per_m``, ``angular_momentum_n_m_s_per_m`` and ``gravity_n_per_m``)
 and returned by :func:`vector_scales`. The torques are those of motor actuators (force = gear x ctrl, the
 recorded, applied ``ctrl``). A body named ``vectors`` would share its entity with the vectors.
@@ -76,6 +81,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from cubli_mj.fileio import atomic_path
+from cubli_mj.mujoco_runs import contacts_along
 from cubli_mj.simulation import Trajectory
 
 TIMELINE = "sim_time"
@@ -87,6 +93,7 @@ PLANE_HALF_THICKNESS = 0.002
 FIRST_HIDDEN_GEOM_GROUP = 3
 WORLD_GEOMS_ENTITY = "world/floor"
 VECTORS_ENTITY = "world/vectors"
+CONTACTS_ENTITY = "world/contacts"
 #: a full-scale vector is drawn about this fraction of ``model.stat.extent`` long
 VECTOR_LENGTH_FRACTION = 0.5
 #: the groups of plot panels, in the blueprint's order, and the words of a panel title that put it in one
@@ -104,6 +111,7 @@ _TORQUE_COLORS = [(230, 85, 13), (49, 163, 84), (49, 130, 189), (214, 39, 40), (
 _MOMENTUM_COLOR = (170, 50, 200)
 _GRAVITY_COLOR = (30, 30, 30)
 _COM_COLOR = (255, 200, 0)
+_CONTACT_COLOR = (220, 20, 60)
 
 
 @dataclass
@@ -194,8 +202,10 @@ def _log_run(recording: rr.RecordingStream, run, root: str) -> None:
     model = run.model
     _log_static_scene(recording, model, root)
     draw_vectors = model.nbody >= 2
+    draw_contacts = draw_vectors and model.npair > 0
     if draw_vectors:
         full = {"torque": 0.0, "angular_momentum": 0.0, "gravity": 0.0}
+        contact_full = 0.0
         picker = _FramePicker()
         for part, _ in run.chunks():
             frames = picker.pick(np.asarray(part.t, dtype=float))
@@ -204,8 +214,17 @@ def _log_run(recording: rr.RecordingStream, run, root: str) -> None:
                 for name, values in (("torque", v.torque), ("angular_momentum", v.angular_momentum),
                                      ("gravity", v.gravity)):
                     full[name] = max(full[name], float(np.linalg.norm(values, axis=-1).max(initial=0.0)))
+                if draw_contacts:
+                    forces = _contacts_at(model, part, frames).forces
+                    contact_full = max([contact_full] + [float(np.linalg.norm(f, axis=-1).max(initial=0.0))
+                                                         for f in forces])
         scales = _scales(model, full)
         _log_vector_styles(recording, model, scales, root)
+        if draw_contacts:
+            weight = float(np.linalg.norm(model.body_subtreemass[robot_root(model)] * model.opt.gravity))
+            contact_scale = _scales(model, {"torque": 1.0, "angular_momentum": 0.0,
+                                            "gravity": max(contact_full, weight)})["gravity"]
+            _log_contact_styles(recording, model, contact_scale, root)
     picker = _FramePicker()
     styled = False
     for part, series in run.chunks():
@@ -215,6 +234,8 @@ def _log_run(recording: rr.RecordingStream, run, root: str) -> None:
             _log_poses(recording, model, t[frames], np.asarray(part.qpos, dtype=float)[frames], root)
             if draw_vectors:
                 _log_vector_frames(recording, model, t[frames], _vectors_at(model, part, frames), scales, root)
+            if draw_contacts:
+                _log_contact_frames(recording, t[frames], _contacts_at(model, part, frames), contact_scale, root)
         _log_series(recording, t, _panels(series, len(t)), root, styles=not styled)
         styled = True
         recording.flush()  # keep rerun's queue short: memory stays flat
@@ -464,6 +485,39 @@ def _scales(model: mujoco.MjModel, full: dict[str, float]) -> dict[str, float]:
 def _vectors_at(model: mujoco.MjModel, part: Trajectory, frames: np.ndarray) -> SceneVectors:
     return scene_vectors(model, np.asarray(part.qpos, dtype=float)[frames], np.asarray(part.qvel, dtype=float)[frames],
                          np.asarray(part.ctrl, dtype=float).reshape(len(part.t), model.nu)[frames])
+
+
+def _contacts_at(model: mujoco.MjModel, part: Trajectory, frames: np.ndarray):
+    """The contacts (``mujoco_runs.Contacts``) at the frames: the recorded state, motor inputs and applied forces."""
+    applied = None if part.qfrc_applied is None else np.asarray(part.qfrc_applied, dtype=float)[frames]
+    return contacts_along(model, np.asarray(part.qpos, dtype=float)[frames], np.asarray(part.qvel, dtype=float)[frames],
+                          np.asarray(part.ctrl, dtype=float).reshape(len(part.t), model.nu)[frames], applied)
+
+
+def _log_contact_styles(recording: rr.RecordingStream, model: mujoco.MjModel, scale: float, root: str = "") -> None:
+    """The contacts' point and arrow styles and their scale [N/m] (static)."""
+    base = f"{root}{CONTACTS_ENTITY}"
+    radius = 0.01 * (model.stat.extent if model.stat.extent > 0 else 1.0)
+    recording.log(f"{base}/scale", rr.TextDocument(f"Contact forces: {scale:g} N/m of arrow (the force on the "
+                                                   "cube at each contact point)", media_type=rr.MediaType.MARKDOWN),
+                  rr.AnyValues(contact_force_n_per_m=scale), static=True)
+    recording.log(f"{base}/points", rr.Points3D.from_fields(colors=[_CONTACT_COLOR], radii=[1.5 * radius]),
+                  static=True)
+    recording.log(f"{base}/forces", rr.Arrows3D.from_fields(colors=[_CONTACT_COLOR], radii=[0.5 * radius]),
+                  static=True)
+
+
+def _log_contact_frames(recording: rr.RecordingStream, t: np.ndarray, contacts, scale: float, root: str = "") -> None:
+    """The contact points and forces at the frame times ``t`` (a different number of points at each)."""
+    base = f"{root}{CONTACTS_ENTITY}"
+    times = rr.TimeColumn(TIMELINE, duration=t)
+    lengths = [len(p) for p in contacts.points]
+    points = np.concatenate(contacts.points) if sum(lengths) else np.zeros((0, 3))
+    forces = np.concatenate(contacts.forces) if sum(lengths) else np.zeros((0, 3))
+    recording.send_columns(f"{base}/points", indexes=[times],
+                           columns=rr.Points3D.columns(positions=points).partition(lengths))
+    recording.send_columns(f"{base}/forces", indexes=[times],
+                           columns=rr.Arrows3D.columns(origins=points, vectors=forces / scale).partition(lengths))
 
 
 def _arrows(model: mujoco.MjModel):

@@ -289,39 +289,70 @@ class Rise:
         m = self.model
         return m.m_c * m.g * m.d * math.sin(self.start_angle)
 
+    def _swing(self, speed: float, brake, dt: float, duration: float):
+        """(t, theta, theta_dot, s, tau) after each RK4 step of :meth:`swing` (tau: the brakes' torque on the
+        equivalent wheel, at the step's start)."""
+        m, k, theta0 = self.model, self.wheel_factor, self.start_angle
+        stiffness = m.gravity_stiffness
+
+        def f(x, t):
+            theta, theta_dot, s = x
+            tau = k * brake.torque(brake.engagement(0.0, 1.0, t), s / k)  # on the equivalent wheel
+            theta_ddot = (stiffness * math.sin(theta) - tau) / m.I_bar
+            if theta >= theta0 and theta_ddot >= 0.0 and theta_dot >= 0.0:
+                theta_ddot = 0.0  # on the floor: the floor takes the push, the structure stays
+            return np.array([theta_dot, theta_ddot, tau / m.I_w - theta_ddot]), tau
+
+        x, t = np.array([theta0, 0.0, -k * speed]), 0.0
+        for _ in range(int(round(duration / dt))):
+            k1, tau = f(x, t)
+            k2 = f(x + 0.5 * dt * k1, t + 0.5 * dt)[0]
+            k3 = f(x + 0.5 * dt * k2, t + 0.5 * dt)[0]
+            k4 = f(x + dt * k3, t + dt)[0]
+            x = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            x[0] = min(x[0], theta0)
+            t += dt
+            yield t, float(x[0]), float(x[1]), float(x[2]), tau
+
     def swing(self, speed: float, brake, dt: float = 1e-4, duration: float = 1.0):
         """The swing after the brakes are applied at t = 0 to wheels at ``speed`` [rad/s] (towards the rise), the
         cube at rest at the start angle: RK4 at ``dt`` of (theta, theta_dot, s) with the floor holding the cube
         while the net torque presses it down (theta stays at theta_0, the wheel alone decelerates) and the brake
         law of ``brake`` (:class:`~cubli_mj.robots.cubli_contact.plant.BrakeSettings`) on each braked wheel.
         Returns the smallest angle reached [rad] (below zero: it went over the balance point) and the time [s]."""
-        m, k, theta0 = self.model, self.wheel_factor, self.start_angle
-        stiffness = m.gravity_stiffness
-
-        def f(x, t):
-            theta, theta_dot, s = x
-            e = brake.engagement(0.0, 1.0, t)
-            tau = k * brake.torque(e, s / k)  # on the equivalent wheel, from the structure
-            theta_ddot = (stiffness * math.sin(theta) - tau) / m.I_bar
-            if theta >= theta0 and theta_ddot >= 0.0 and theta_dot >= 0.0:
-                theta_ddot = 0.0  # on the floor: the floor takes the push, the structure stays
-            return np.array([theta_dot, theta_ddot, tau / m.I_w - theta_ddot])
-
-        x = np.array([theta0, 0.0, -k * speed])
-        lowest, t_low, t = theta0, 0.0, 0.0
-        for _ in range(int(round(duration / dt))):
-            k1 = f(x, t)
-            k2 = f(x + 0.5 * dt * k1, t + 0.5 * dt)
-            k3 = f(x + 0.5 * dt * k2, t + 0.5 * dt)
-            k4 = f(x + dt * k3, t + dt)
-            x = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-            x[0] = min(x[0], theta0)
-            t += dt
-            if x[0] < lowest:
-                lowest, t_low = float(x[0]), t
-            if x[0] < 0.0 or (x[1] > 0.0 and x[0] > lowest):
+        lowest, t_low = self.start_angle, 0.0
+        for t, theta, theta_dot, _, _ in self._swing(speed, brake, dt, duration):
+            if theta < lowest:
+                lowest, t_low = theta, t
+            if theta < 0.0 or (theta_dot > 0.0 and theta > lowest):
                 break  # over the top, or falling back
         return lowest, t_low
+
+    def transfer_centroid(self, speed: float, brake, dt: float = 1e-5, left: float = 0.01) -> float:
+        """t_bar [s]: the centroid in time of the brakes' torque on the structure while they hand the momentum over
+        (until the slip is down to ``left`` of its start), integral(t tau) / integral(tau).
+
+        To first order in the brake's duration the structure then moves as after an impulsive brake delayed by
+        t_bar, and gravity's torque G = m_c g d sin(theta_0) has taken G t_bar of the momentum meanwhile, so the
+        smallest speed that rises is omega* + G t_bar / (k I_w) (k the wheel factor): :meth:`finite_brake_speed`."""
+        first, moment, total = None, 0.0, 0.0
+        for t, _, _, s, tau in self._swing(speed, brake, dt, 1.0):
+            first = s if first is None else first
+            moment += (t - 0.5 * dt) * tau * dt
+            total += tau * dt
+            if abs(s) < left * abs(first):
+                break
+        return moment / total
+
+    def finite_brake_speed(self, brake) -> float:
+        """omega* + G t_bar / (k I_w) [rad/s]: the closed form corrected to first order for the brake's duration
+        (:meth:`transfer_centroid`, at the corrected speed: one fixed-point step from omega*)."""
+        m, k = self.model, self.wheel_factor
+        speed = self.closed_form_speed
+        for _ in range(2):
+            speed = self.closed_form_speed + self.gravity_torque_at_start * self.transfer_centroid(speed, brake) / (
+                k * m.I_w)
+        return speed
 
     def smallest_speed(self, brake, lo: float, hi: float, tol: float = 0.01, dt: float = 1e-4) -> float:
         """The smallest wheel speed [rad/s] in [lo, hi] whose :meth:`swing` goes over the balance point, by
