@@ -102,17 +102,18 @@ def fleet_run(robot: str, params, controller_name: str, n: int, duration: float,
     applied = np.zeros((n, steps, fleet.model.nu))  # the steps after the last tick (if any) hold zero
     ticked = result.trajectory_ctrl.shape[1] * fleet.steps_per_tick
     applied[:, :ticked] = np.repeat(result.trajectory_ctrl, fleet.steps_per_tick, axis=1)
-    bare_batch = mujoco.batch.Batch(fleet.model, n, threads, True)
+    bare_batch = mujoco.batch.Batch(fleet.model, n, threads, fleet.batch.persistent)  # as the fleet's
 
-    def bare_run(control) -> float:
+    def bare_run(control) -> tuple[float, float]:
+        """(wall, CPU) seconds of one rollout of the n runs."""
         bare_batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
         bare_batch.bind("qpos")[:], bare_batch.bind("qvel")[:] = states
         bare_batch.bind("ctrl")[:] = 0.0
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         bare_batch.rollout(steps, control=control, record=())
-        return time.perf_counter() - t0
+        return time.perf_counter() - t0, time.process_time() - c0
 
-    bare = bare_run(applied)
+    bare, bare_cpu = bare_run(applied)
     # the same torques written tick by tick, one Batch.step per tick with nothing in between: what the fleet's
     # ticks cost MuJoCo without the Python between them
     bare_batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
@@ -124,7 +125,7 @@ def fleet_run(robot: str, params, controller_name: str, n: int, duration: float,
         bare_batch.step(nstep=fleet.steps_per_tick)
     bare_ticked = time.perf_counter() - t0
     del applied
-    bare_zero = bare_run(None)
+    bare_zero, _ = bare_run(None)
     one_thread = Fleet(robot, n, controller=controller_name, params=params, nthread=1).run(
         duration, states=states).wall_time_s if threads != 1 else controlled
     run_steps = n * steps
@@ -132,11 +133,13 @@ def fleet_run(robot: str, params, controller_name: str, n: int, duration: float,
         "robot": robot, "controller": controller_name, "law": type(fleet.law).__name__, "runs": n,
         "duration_s": duration, "threads": threads, "timestep_s": fleet.model.opt.timestep,
         "control_rate_hz": params.controller.rate_hz,
-        "controlled_s": controlled, "bare_batch_s": bare, "bare_zero_torque_s": bare_zero,
+        "controlled_s": controlled, "bare_batch_s": bare,
+        "controlled_cpu_s": result.cpu_time_s, "bare_batch_cpu_s": bare_cpu, "bare_zero_torque_s": bare_zero,
         "bare_tick_by_tick_s": bare_ticked, "law_and_bookkeeping_s": result.wall_time_s - result.stepping_time_s,
         "one_thread_s": one_thread,
         "us_per_run_step": {"controlled": controlled / run_steps * 1e6, "bare": bare / run_steps * 1e6},
-        "overhead_ratio": controlled / bare, "thread_speedup": one_thread / controlled,
+        "overhead_ratio": controlled / bare, "cpu_overhead_ratio": result.cpu_time_s / bare_cpu,
+        "thread_speedup": one_thread / controlled,
         "recovered": int(result.recovered.sum()),
         "machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
                     "python": platform.python_version(), "mujoco": mujoco.__version__},
@@ -156,6 +159,8 @@ def format_fleet_report(r: dict) -> str:
         f"  the fleet's Python        {r['law_and_bookkeeping_s']:.2f} s  (law, limits, metrics between the steps; "
         f"the rest of the overhead is MuJoCo's step resuming after them)",
         f"  overhead ratio            {r['overhead_ratio']:.3f}x  (target <= {TARGET_FLEET_OVERHEAD})",
+        f"  in CPU time               {r['controlled_cpu_s']:.2f} s against {r['bare_batch_cpu_s']:.2f} s: "
+        f"{r['cpu_overhead_ratio']:.3f}x  (every thread's; what the runs cost the machine under any load)",
         f"  on one thread             {r['one_thread_s']:.2f} s  ({r['thread_speedup']:.2f}x speed-up with "
         f"{r['threads']} threads)",
         f"  machine                   {r['machine']['cores']} cores, {r['machine']['cpu']}, Python "

@@ -10,9 +10,14 @@ the closed loop sensitive to the last bit).
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import math
+from pathlib import Path
 
 import numpy as np
+
+from cubli_mj import ccompile
 
 
 def _is_float(x) -> bool:
@@ -32,16 +37,39 @@ def sqrt(x):
     return math.sqrt(x) if _is_float(x) else np.sqrt(x)
 
 
-def _each(f, x):
-    """``f`` of every entry of the array ``x`` (numpy's own arcsin, arccos differ from libm's in the last bit); an
-    infinite entry gives NaN, as in numpy (libm's Python wrappers raise), so the frozen rows of a fleet's runs that
-    blew up cannot stop the others; a finite entry outside f's domain still raises."""
-    values = np.ravel(x).tolist()
+@functools.lru_cache(maxsize=None)
+def _libm():
+    """libm's functions over arrays (``libm_arrays.c``: one C call for a fleet's values instead of a Python call
+    per value), or None on a machine without a C compiler, which then loops in Python over the same functions."""
     try:
-        out = list(map(f, values))
-    except ValueError:
-        out = [f(v) if math.isfinite(v) else math.nan for v in values]
-    return np.array(out, float).reshape(np.shape(x))
+        lib = ccompile.library(str(Path(__file__).with_name("libm_arrays.c")), link=("-lm",))
+    except ccompile.NativeUnavailable:
+        return None
+    for name in ("sin", "cos", "asin", "acos"):
+        getattr(lib, f"each_{name}").argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long]
+    lib.each_atan2.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long]
+    return lib
+
+
+def _each(f, x):
+    """``f`` (a function of the math module) of every entry of the array ``x``, as libm computes it (numpy's own
+    sin, arcsin differ from libm's in the last bit); an infinite entry gives NaN, as in numpy (libm's Python
+    wrappers raise), so the frozen rows of a fleet's runs that blew up cannot stop the others; a finite entry
+    outside f's domain still raises ValueError, as the math module does."""
+    lib = _libm()
+    if lib is None:
+        values = np.ravel(x).tolist()
+        try:
+            out = list(map(f, values))
+        except ValueError:
+            out = [f(v) if math.isfinite(v) else math.nan for v in values]
+        return np.array(out, float).reshape(np.shape(x))
+    x = np.ascontiguousarray(x, dtype=float)
+    y = np.empty_like(x)
+    getattr(lib, f"each_{f.__name__}")(x.ctypes.data, y.ctypes.data, x.size)
+    if np.isnan(y).any() and (np.isnan(y) & np.isfinite(x)).any():
+        raise ValueError(f"math domain error ({f.__name__} of a value outside its domain)")
+    return y
 
 
 def asin(x):
@@ -60,7 +88,13 @@ def atan2(y, x):
     if _is_float(y) and _is_float(x):
         return math.atan2(y, x)
     y, x = np.broadcast_arrays(y, x)
-    return np.fromiter(map(math.atan2, y.ravel().tolist(), x.ravel().tolist()), float, y.size).reshape(y.shape)
+    lib = _libm()
+    if lib is None:
+        return np.fromiter(map(math.atan2, y.ravel().tolist(), x.ravel().tolist()), float, y.size).reshape(y.shape)
+    y, x = np.ascontiguousarray(y, dtype=float), np.ascontiguousarray(x, dtype=float)
+    out = np.empty_like(y)
+    lib.each_atan2(y.ctypes.data, x.ctypes.data, out.ctypes.data, y.size)
+    return out
 
 
 def acos(x):

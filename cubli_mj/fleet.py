@@ -216,7 +216,8 @@ class FleetResult:
     diverged run: where it stopped). With ``record`` (True, or some of "qpos", "qvel", "ctrl", "tilt"),
     ``trajectory_qpos`` (N, ticks + 1, nq), ``trajectory_qvel``, ``trajectory_ctrl`` (N, ticks, nu: the torques
     applied over each tick; zero after a run stopped) and ``trajectory_tilt_deg`` (N, ticks + 1). ``wall_time_s``
-    is the run's, ``stepping_time_s`` the part of it inside MuJoCo's ``Batch.step`` calls.
+    is the run's, ``stepping_time_s`` the part of it inside MuJoCo's ``Batch.step`` calls, ``cpu_time_s`` the CPU
+    time of the process over the run (every thread's: what the run cost the machine, whatever else is running).
     """
 
     t_end: float
@@ -235,6 +236,7 @@ class FleetResult:
     qvel: np.ndarray
     wall_time_s: float
     stepping_time_s: float = math.nan
+    cpu_time_s: float = math.nan
     trajectory_qpos: np.ndarray | None = None
     trajectory_qvel: np.ndarray | None = None
     trajectory_ctrl: np.ndarray | None = None
@@ -327,7 +329,16 @@ class Fleet:
             raise ParamError(f"the {robot}'s model ({self.params.model.variant!r}) needs its compiled constraint in a "
                              "fleet, and this machine has no C compiler (run it on the single path, cubli_mj.make)")
         self.tilt_rad = self.robot.tilt_function(self.params)
-        self.batch = mujoco.batch.Batch(self.model, n, nthread, True)
+        self.wheel_speed = wheel_speed_of(self.model)
+        # the stages MuJoCo computes after each tick's steps: the velocity stage only when the fleet reads a field of
+        # it (MuJoCo's actuator velocities, or the sensors of an estimator)
+        self.stage = mujoco.mjtStage.mjSTAGE_NONE if self.wheel_speed is not None and not self.estimating else \
+            mujoco.mjtStage.mjSTAGE_VEL
+        # One MjData per run (persistent) only when the next step can resume from that velocity stage; otherwise each
+        # of MuJoCo's threads loads a run's state row into its own MjData, steps it and saves it back, so that a tick
+        # over every run touches the small state rows instead of a whole MjData per run. Both give the same bits
+        # (the state row is MuJoCo's whole integration state); the shared MjData keeps the caches warm.
+        self.batch = mujoco.batch.Batch(self.model, n, nthread, self.stage != mujoco.mjtStage.mjSTAGE_NONE)
         self._varied = False
         if plant_params is not None:
             self._set_plants(plant_params)
@@ -421,10 +432,7 @@ class Fleet:
         qpos, qvel, ctrl, clock = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl"), b.bind("time")
         qpos[:], qvel[:] = qpos0, qvel0
         ctrl[:] = 0.0
-        wheel_speed = wheel_speed_of(m)
-        # with an estimator, the sensors must be current after each step (cubli_mj/fleet_estimation.py)
-        stage = mujoco.mjtStage.mjSTAGE_NONE if wheel_speed is not None and not self.estimating else \
-            mujoco.mjtStage.mjSTAGE_VEL
+        wheel_speed, stage = self.wheel_speed, self.stage
         b.forward(stage=mujoco.mjtStage.mjSTAGE_VEL)
         estimation = commanded = None
         if self.estimating:
@@ -457,7 +465,7 @@ class Fleet:
         traj_u = np.zeros((n, ticks, m.nu)) if "ctrl" in kept else None
         traj_tilt = np.empty((n, ticks + 1)) if "tilt" in kept else None
         active = everyone = np.arange(n)
-        wall0, stepping = time.perf_counter(), 0.0
+        wall0, cpu0, stepping = time.perf_counter(), time.process_time(), 0.0
         with np.errstate(invalid="ignore", over="ignore"), \
                 control_callback(self.native_constraint) if self.native_constraint is not None else nullcontext():
             # (errstate: the frozen rows of runs that blew up)
@@ -534,7 +542,7 @@ class Fleet:
                         b.step(ids, nstep=1, stage=stage)
                 stepping += time.perf_counter() - stepping_from
                 max_speed[rows] = np.maximum(max_speed[rows], np.abs(speed_of(rows, qvel[rows])).max(axis=1))
-        wall = time.perf_counter() - wall0
+        wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
         self._warned(diverged, reason)
         settle = np.where(last_outside < 0, 0.0, (last_outside + 1) * period)
         settle = np.where(diverged | (last_outside == ticks), np.nan, settle)
@@ -543,7 +551,8 @@ class Fleet:
             settling_band_deg=band, settling_time_s=settle, diverged=diverged, divergence_time_s=t_div,
             divergence_reason=reason, max_abs_torque_Nm=max_tau, max_abs_wheel_speed_rad_s=max_speed,
             final_wheel_speed_rad_s=np.array(speed_of(everyone, qvel)), qpos=qpos.copy(), qvel=qvel.copy(),
-            wall_time_s=wall, stepping_time_s=stepping, trajectory_qpos=traj_q, trajectory_qvel=traj_v, trajectory_ctrl=traj_u,
+            wall_time_s=wall, stepping_time_s=stepping, cpu_time_s=cpu,
+            trajectory_qpos=traj_q, trajectory_qvel=traj_v, trajectory_ctrl=traj_u,
             trajectory_tilt_deg=traj_tilt)
 
     def _warned(self, diverged: np.ndarray, reason: np.ndarray) -> None:

@@ -11,9 +11,13 @@ import cubli_mj
 from cubli_mj.fleet import Elementwise, Fleet, OnePerRun, limit_torques
 from cubli_mj.params import ParamError
 from cubli_mj.robots import ROBOTS, get_robot
+from cubli_mj.robots.cubli_contact.robot import JUMP_CONTROLLERS
 from cubli_mj.simulation import MotorLimits
 
-PAIRS = [(robot, controller) for robot in ROBOTS for controller in get_robot(robot).controllers]
+#: every robot x controller but those that brake (the jump-up: its brakes are Python, which a fleet refuses,
+#: tests/test_cubli_jump.py)
+PAIRS = [(robot, controller) for robot in ROBOTS for controller in get_robot(robot).controllers
+         if controller not in JUMP_CONTROLLERS]
 #: the shipped laws written elementwise (run by the fleet as they are); the others run one instance per run
 ELEMENTWISE = {(r, c) for r in ("cubli", "cubli-contact")
                for c in ("nonlinear", "nonlinear-angle", "nonlinear-attitude", "linear", "backstepping")} | {
@@ -273,3 +277,32 @@ def test_the_elementwise_functions_give_nan_for_infinities():
     for f in (elementwise.sin, elementwise.cos):
         out = f(x)
         assert out[0] == getattr(math, f.__name__)(0.5) and np.isnan(out[1:]).all()
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python-loop"])
+def test_the_elementwise_functions_give_libms_bits_on_arrays(compiled, monkeypatch):
+    """On an array, each function gives, entry by entry, the bits of the math module on the float (libm's, which
+    the single path's laws call), whether through the compiled loops or, without a C compiler, a Python loop; a
+    finite value outside the domain raises as math does, an infinite one gives NaN."""
+    import math
+
+    from cubli_mj import elementwise
+
+    if not compiled:
+        monkeypatch.setattr(elementwise, "_libm", lambda: None)
+    else:
+        assert elementwise._libm() is not None  # this machine has a compiler: the compiled loops are tested
+    rng = np.random.default_rng(7)
+    x = np.concatenate([rng.uniform(-1.0, 1.0, 2000), [0.0, -0.0, 1.0, -1.0, 1e-300, 5e-324]])
+    wide = np.concatenate([rng.normal(0.0, 1e3, 2000), [1e300, -1e300, 0.0]])
+    for f, values in ((elementwise.sin, wide), (elementwise.cos, wide), (elementwise.asin, x),
+                      (elementwise.acos, x)):
+        expected = np.array([getattr(math, f.__name__)(v) for v in values])
+        assert f(values).tobytes() == expected.tobytes(), f.__name__
+        assert f(values[:2000].reshape(2, -1)).tobytes() == expected[:2000].tobytes()
+    y = rng.normal(size=wide.size)
+    expected = np.array([math.atan2(a, b) for a, b in zip(y, wide)])
+    assert elementwise.atan2(y, wide).tobytes() == expected.tobytes()
+    with pytest.raises(ValueError, match="domain"):
+        elementwise.asin(np.array([0.5, 1.0 + 1e-12]))
+    assert np.isnan(elementwise.acos(np.array([np.inf, np.nan]))).all()

@@ -211,13 +211,14 @@ def test_without_a_c_compiler_the_constraint_runs_in_python(monkeypatch, capsys)
     """No compiler: the same equations in Python for the single path (with a one-time notice), a clear refusal in
     a fleet, whose threads cannot call Python."""
     import cubli_mj
-    from cubli_mj import native
+    from cubli_mj import ccompile, native
     from cubli_mj.fleet import Fleet
     from cubli_mj.params import ParamError
 
     monkeypatch.setenv("CC", "no-such-compiler-here")
     monkeypatch.setenv("CUBLI_MJ_CACHE", "/nonexistent-cache-dir")  # nothing compiled before may be reused
     native.library.cache_clear()
+    ccompile.library.cache_clear()
     monkeypatch.setattr(exact, "_warned", [])
     try:
         sim = cubli_mj.make("kugle", overrides=["model.variant=exact"])
@@ -228,3 +229,4 @@ def test_without_a_c_compiler_the_constraint_runs_in_python(monkeypatch, capsys)
             Fleet("kugle", 2, overrides=["model.variant=exact"])
     finally:
         native.library.cache_clear()
+        ccompile.library.cache_clear()
