@@ -198,3 +198,12 @@ def test_cli_jump_up_writes_brakes_and_contacts(tmp_path):
     assert max(counts) == 4 and sum(n > 0 for n in counts) > 0.95 * len(counts)
     assert sum(b.num_rows for b in forces) == sum(b.num_rows for b in points)
     assert (out / "plots.png").stat().st_size > 10_000
+
+
+def test_a_fleet_refuses_a_braking_controller():
+    """The brakes are Python at every RK4 stage; a fleet's threads need native code: a one-line refusal."""
+    from cubli_mj.fleet import Fleet
+
+    with pytest.raises(ParamError, match="single path") as info:
+        Fleet("cubli-contact", 2, controller="jump-up", nthread=1)
+    assert "\n" not in str(info.value)

@@ -15,6 +15,7 @@ then holds them as it holds the motor torques. The robot spec installs the brake
 
 from __future__ import annotations
 
+from cubli_mj.params import ParamError
 from cubli_mj.robots.cubli_contact.plant import BrakeSettings
 
 #: the wheels' hinge joints, in the order of the brake commands
@@ -33,6 +34,13 @@ class WheelBrakes:
         self.command = [0.0, 0.0, 0.0]
         self.engaged = [0.0, 0.0, 0.0]  # the engagement when the command last changed
         self.since = [0.0, 0.0, 0.0]  # when it changed [s]
+
+    @property
+    def native(self):
+        """A fleet steps its runs on MuJoCo's threads and needs a constraint as native code; the brakes are Python
+        (per RK4 stage, per run), so a fleet of a braking controller is refused here, in one line."""
+        raise ParamError("the wheel brakes run in Python at every RK4 stage, which a fleet's threads cannot call: run "
+                         "a braking controller (jump-up) on the single path, cubli_mj.make")
 
     def reset(self) -> None:
         self.command[:] = [0.0, 0.0, 0.0]
