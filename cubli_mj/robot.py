@@ -260,7 +260,14 @@ class RobotSpec(abc.ABC):
 
     @abc.abstractmethod
     def summary_details(self, params: Params, trajectory) -> dict:
-        """Robot-specific entries added to ``summary.json``."""
+        """Robot-specific entries added to ``summary.json``, from the run's last rows (all of them for a run in
+        memory, the last few for a run recorded to disk): final values, settings."""
+
+    def summary_maxima(self, params: Params, trajectory, qpos0) -> dict[str, float]:
+        """Robot-specific entries of ``summary.json`` that are maxima over the whole run (how far a vertex slid,
+        say), of one chunk of it; ``qpos0`` is the run's first qpos. The summary keeps each entry's largest value
+        over the chunks, so a run recorded to disk gets the same numbers as one in memory. Default: none."""
+        return {}
 
     @abc.abstractmethod
     def log_series(self, params: Params, trajectory) -> dict:

@@ -208,6 +208,8 @@ def summarize(robot, params, model, controller, traj, requested_duration: float,
     tilt_max = -math.inf
     torque_max = wheel_max = 0.0
     settle = None
+    maxima: dict[str, float] = {}
+    qpos0 = None
     for part in trajectory_chunks(traj):
         tilt = np.degrees([tilt_of(q) for q in part.qpos])
         if tilt_sink is not None:
@@ -228,6 +230,9 @@ def summarize(robot, params, model, controller, traj, requested_duration: float,
         tilt_last, t_end = float(tilt[-1]), float(part.t[-1])
         torque_max = max(torque_max, float(np.abs(part.ctrl).max(initial=0.0)))
         wheel_max = max(wheel_max, float(np.abs(part.wheel_speed).max(initial=0.0)))
+        qpos0 = np.array(part.qpos[0]) if qpos0 is None else qpos0
+        for key, value in robot.summary_maxima(params, part, qpos0).items():
+            maxima[key] = max(maxima.get(key, -math.inf), float(value))
         n += len(tilt)
         part = tilt = outside = None  # one chunk in memory at a time, not two
     tail = last_rows(traj)
@@ -265,6 +270,7 @@ def summarize(robot, params, model, controller, traj, requested_duration: float,
     if gains is not None:
         summary["gains"] = jsonable(gains.as_dict())
     summary.update(robot.summary_details(params, tail))
+    summary.update(maxima)
     return summary
 
 

@@ -179,11 +179,15 @@ def test_contacts_recomputed_along_a_run_carry_the_weight(jump):
     np.testing.assert_allclose(np.array([f.sum(axis=0) for f in c.forces])[:, 2], c.normal)
 
 
-def test_cli_jump_up_writes_brakes_and_contacts(tmp_path):
+def test_cli_jump_up_writes_brakes_and_contacts(tmp_path, jump):
     out = tmp_path / "jump"
     assert main(["simulate", "cubli-contact", "--controller", "jump-up", "--duration", "4", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["controller"] == "jump-up" and not summary["diverged"] and summary["final_tilt_deg"] < 1.0
+    # the run streamed to disk gets the whole run's maxima, as the same run in memory (3.3 mm: the corner's kick)
+    for key in ("max_vertex_slip_m", "max_vertex_lift_m", "settling_time_s"):
+        assert summary[key] == jump[1].summary[key], key
+    assert summary["max_vertex_slip_m"] > 1e-3
     with np.load(out / "trajectory.npz") as npz:
         assert npz["qfrc_applied"].shape == (4001, 9) and np.abs(npz["qfrc_applied"][:, 8]).max() == 10.0
     chunks = {}

@@ -207,21 +207,24 @@ class CubliContactSpec(CubliSpec):
 
     def summary_details(self, params: Params, trajectory) -> dict:
         details = super().summary_details(params, _PivotView(trajectory))
-        position = trajectory.qpos[:, :3]
-        slip = np.hypot(position[:, 0] - position[0, 0], position[:, 1] - position[0, 1])
-        details.update({
-            "max_vertex_slip_m": float(slip.max()) if len(slip) else 0.0,
-            "max_vertex_lift_m": float((position[:, 2] - position[0, 2]).max()) if len(slip) else 0.0,
-            "floor_friction": params.contact.floor_friction,
-            "stance": params.contact.stance,
-        })
-        if params.contact.stance == "edge" and len(slip):
-            heights = analytic.edge_vertex_heights(trajectory.qpos, params.structure.side_length)
-            details.update({
-                "final_phi_deg": math.degrees(analytic.phi_of(trajectory.qpos[-1, 3:7])),
-                "max_edge_vertex_height_m": float(heights.max()),
-            })
+        details.update({"floor_friction": params.contact.floor_friction, "stance": params.contact.stance})
+        if params.contact.stance == "edge" and len(trajectory.t):
+            details["final_phi_deg"] = math.degrees(analytic.phi_of(trajectory.qpos[-1, 3:7]))
         return details
+
+    def summary_maxima(self, params: Params, trajectory, qpos0) -> dict[str, float]:
+        """How far the vertex O slid and rose from its start, and on the edge how high its higher vertex went."""
+        if not len(trajectory.t):
+            return {}
+        position = trajectory.qpos[:, :3]
+        out = {
+            "max_vertex_slip_m": float(np.hypot(position[:, 0] - qpos0[0], position[:, 1] - qpos0[1]).max()),
+            "max_vertex_lift_m": float((position[:, 2] - qpos0[2]).max()),
+        }
+        if params.contact.stance == "edge":
+            heights = analytic.edge_vertex_heights(trajectory.qpos, params.structure.side_length)
+            out["max_edge_vertex_height_m"] = float(heights.max())
+        return out
 
     def log_series(self, params: Params, trajectory) -> dict:
         series = super().log_series(params, _PivotView(trajectory))
