@@ -10,7 +10,9 @@ dm_env, one set of tasks (:mod:`cubli_mj.envs.tasks`) on the library's run path.
 
 Ids: ``cubli_mj/CubliBalance-v0``, ``cubli_mj/Pendulum6DofBalance-v0``, ``cubli_mj/KugleBalance-v0``,
 ``cubli_mj/KugleVelocity-v0`` (:data:`ENV_IDS`). ``gymnasium.make_vec(id, num_envs=N)`` gives
-:class:`cubli_mj.envs.vector.FleetVectorEnv` (N runs stepped together on MuJoCo's threads);
+:class:`cubli_mj.envs.vector.FleetVectorEnv` (N runs stepped together on MuJoCo's threads). And
+``cubli_mj/CubliJumpUp-v0`` (:data:`JUMP_ENV_ID`, :mod:`cubli_mj.envs.jump`): the Cubli on a floor from a face
+onto its vertex with the motors and the wheel brakes (its vector environment is Gymnasium's synchronous one);
 ``cubli_mj.envs.load(robot, task)`` a ``dm_env.Environment``. docs/envs.md documents the spaces, reward, options
 and the baselines.
 """
@@ -20,12 +22,15 @@ from __future__ import annotations
 from cubli_mj.envs.tasks import BY_ROBOT_AND_TASK, TASKS, get_task
 
 ENV_IDS = tuple(t.env_id for t in TASKS.values())
+#: the jump-up's id (cubli_mj/envs/jump.py), apart from ENV_IDS: no fleet, no dm_env form
+JUMP_ENV_ID = "cubli_mj/CubliJumpUp-v0"
 
-__all__ = ["ENV_IDS", "TASKS", "get_task", "load", "register_envs"]
+__all__ = ["ENV_IDS", "JUMP_ENV_ID", "TASKS", "get_task", "load", "register_envs"]
 
 
 def register_envs() -> None:
-    """Register :data:`ENV_IDS` with Gymnasium (done on import when Gymnasium is installed; idempotent)."""
+    """Register :data:`ENV_IDS` and :data:`JUMP_ENV_ID` with Gymnasium (done on import when Gymnasium is installed;
+    idempotent)."""
     import gymnasium
 
     for task in TASKS.values():
@@ -37,6 +42,8 @@ def register_envs() -> None:
             vector_entry_point="cubli_mj.envs.vector:FleetVectorEnv",
             kwargs={"task": task.name},
         )
+    if JUMP_ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=JUMP_ENV_ID, entry_point="cubli_mj.envs.jump:CubliJumpUpEnv")
 
 
 def load(robot: str, task: str = "balance", **kwargs):

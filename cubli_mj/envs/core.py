@@ -139,7 +139,7 @@ class TaskRun:
         key = (params.overrides, params.source, estimator)
         sim = self._sims.get(key)
         if sim is None:
-            hold = HeldAction(3)
+            hold = self._hold()
             sim = make(self.task.robot, controller=hold, estimator=estimator, params=params)
             if sim.model.nu != len(hold.torque):
                 hold.torque = [0.0] * sim.model.nu
@@ -155,6 +155,15 @@ class TaskRun:
                 self._sims.pop(next(iter(self._sims)))
             self._sims[key] = sim
         return sim
+
+    def _hold(self) -> HeldAction:
+        """The controller object of the task's Sims: the agent's held torques."""
+        return HeldAction(3)
+
+    def action_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) of an action: [-1, 1] per motor, normalised, or +-the torque limit in N m."""
+        limit = 1.0 if self.action_type == "normalized" else self.torque_limit
+        return np.full(self.nu, -limit), np.full(self.nu, limit)
 
     @property
     def obs_size(self) -> int:

@@ -48,16 +48,18 @@ class CubliMjEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    #: the episodes' engine (the jump-up's adds the brakes: cubli_mj/envs/jump.py)
+    core_class = TaskRun
 
     def __init__(self, task: str = "CubliBalance", render_mode: str | None = None, width: int = 480,
                  height: int = 480, record: bool = False, **kwargs):
-        self.core = TaskRun(task, record=record, **kwargs)
+        self.core = self.core_class(task, record=record, **kwargs)
         self.task = self.core.task
         self.observation_labels = self.core.observation_labels
         low, high = observation_bounds(self.observation_labels)
         self.observation_space = gym.spaces.Box(low, high, dtype=np.float64)
-        limit = 1.0 if self.core.action_type == "normalized" else self.core.torque_limit
-        self.action_space = gym.spaces.Box(-limit, limit, (self.core.nu,), dtype=np.float64)
+        low, high = self.core.action_bounds()
+        self.action_space = gym.spaces.Box(low, high, dtype=np.float64)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r}: allowed: None, {', '.join(self.metadata['render_modes'])}")
         self.render_mode = render_mode
