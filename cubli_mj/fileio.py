@@ -1,6 +1,7 @@
 """Writing output files so that nothing is lost and nothing misleads.
 
-* :func:`atomic_path`: one file written under a hidden temporary name and renamed into place.
+* :func:`atomic_path`: one file written under a hidden temporary name and renamed into place; what a killed
+  writer left of a file, the next write of that file removes.
 * :class:`OutputFolder`: one run's output folder. One process at a time (a lock file, ``.cubli-mj.lock``, held
   for the whole run; a second process is refused with the folder and the holder's pid and command); every file
   is staged in a hidden folder inside it and the set is swapped in only once complete, ``summary.json`` last; a
@@ -23,6 +24,11 @@ import shutil
 import sys
 from pathlib import Path
 from typing import Sequence
+
+try:
+    import fcntl
+except ImportError:  # Windows
+    fcntl = None
 
 LOCK_NAME = ".cubli-mj.lock"
 OWNER_NAME = ".cubli-mj.owner"
@@ -63,14 +69,73 @@ def shell_quote(path) -> str:
 @contextlib.contextmanager
 def atomic_path(path: Path | str):
     """Yield a fresh hidden path next to ``path`` to write to; when the block succeeds, rename it onto
-    ``path`` (atomic on one file system), otherwise delete it and leave ``path`` as it was."""
+    ``path`` (atomic on one file system), otherwise delete it and leave ``path`` as it was.
+
+    The temporary file is locked (``flock``) by its writer until it is renamed or deleted, and the lock goes
+    with the writer's process: what a killed writer (``kill -9``) left of ``path``, the next ``atomic_path`` of
+    ``path`` removes, while a live writer's file (another process writing ``path`` now) is left alone."""
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.partial")
+    _remove_orphans(path)
+    tmp, fd = _claim(path)
     try:
         yield tmp
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+        if fd is not None:
+            os.close(fd)  # the lock goes last: the file is renamed or deleted by now
+
+
+def _claim(path: Path) -> tuple[Path, int | None]:
+    """A new temporary file of ``path``, created and locked: its path and the descriptor holding the lock."""
+    while True:
+        tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.partial")
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        if fcntl is None:  # no flock (Windows, where an open file cannot be renamed): the name reserved only
+            os.close(fd)
+            return tmp, None
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        if _same_file(tmp, fd):
+            return tmp, fd
+        os.close(fd)  # removed as an orphan between its creation and the lock: take another name
+
+
+def _same_file(name: Path, fd: int) -> bool:
+    try:
+        here, held = os.stat(name), os.fstat(fd)
+    except OSError:
+        return False
+    return (here.st_dev, here.st_ino) == (held.st_dev, held.st_ino)
+
+
+def _remove_orphans(path: Path) -> None:
+    """Remove the temporary files of ``path`` that no process holds locked: their writers were killed."""
+    pattern = re.compile(rf"^\.{re.escape(path.name)}\.[0-9a-f]{{8}}\.partial$")
+    try:
+        names = [entry.name for entry in os.scandir(path.parent) if pattern.match(entry.name)]
+    except OSError:
+        return
+    for name in names:
+        _remove_if_orphaned(path.parent / name)
+
+
+def _remove_if_orphaned(partial: Path) -> None:
+    """Remove the temporary file ``partial`` unless its writer holds its lock (where there is no ``flock``,
+    nothing tells a live writer's file from a killed one's: none is removed)."""
+    if fcntl is None:
+        return
+    try:
+        fd = os.open(partial, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # refused while its writer lives
+        if _same_file(partial, fd):
+            partial.unlink()
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 def check_writable_folder(path: Path, option: str = "--out") -> None:
@@ -197,13 +262,16 @@ class OutputFolder:
         return repr(text)[1:-1] if text else "its pid is unknown"
 
     def _clean_leftovers(self) -> None:
-        """Staging folders and ``.partial`` files of runs that were killed (we hold the lock: nobody else
-        writes here now)."""
+        """Staging folders and ``.partial`` files of runs that were killed (we hold the lock: no other run
+        writes here now, and a single file's writer, which takes no folder lock, holds its file's own)."""
         for entry in self.path.iterdir():
             if entry.name.startswith(STAGING_PREFIX) and entry.is_dir() and not entry.is_symlink():
                 shutil.rmtree(entry, ignore_errors=True)
             elif _PARTIAL.match(entry.name) and entry.is_file():
-                entry.unlink(missing_ok=True)
+                if fcntl is None:
+                    entry.unlink(missing_ok=True)
+                else:  # one a process without the folder's lock is writing (build -o DIR/FILE) stays
+                    _remove_if_orphaned(entry)
 
     def stage(self, name: str) -> Path:
         """Where to write the output file ``name`` (a plain file name) before :meth:`commit`."""

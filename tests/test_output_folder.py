@@ -121,6 +121,33 @@ def test_leftovers_of_a_killed_run_are_cleaned_by_the_next(tmp_path, capsys):
     assert hidden(tmp_path) == [".mine.partial"]
 
 
+WRITER = ("import sys\nfrom cubli_mj.fileio import atomic_path\n"
+          "with atomic_path(sys.argv[1]) as tmp:\n    tmp.write_text('half a model')\n    print(tmp, flush=True)\n"
+          "    sys.stdin.read()\n")
+
+
+def test_what_a_killed_writer_left_of_a_file_the_next_write_removes(tmp_path, capsys):
+    """``build -o FILE`` (and every other atomic_path writer): the temporary file a kill -9 left is removed by
+    the next write of FILE; one another live process is writing is left alone, by that write and by a run
+    cleaning up the folder."""
+    target = tmp_path / "cubli.xml"
+    writers = [subprocess.Popen([sys.executable, "-c", WRITER, str(target)], stdin=subprocess.PIPE,
+                                stdout=subprocess.PIPE, text=True) for _ in range(2)]
+    killed, live = writers
+    partials = [Path(w.stdout.readline().strip()) for w in writers]
+    assert all(p.read_text() == "half a model" for p in partials)
+    killed.kill()
+    killed.wait(timeout=60)
+    assert run_cli(capsys, "build", "cubli", "-o", str(target))[0] == 0
+    assert not partials[0].exists() and partials[1].exists()
+    assert target.read_text().startswith("<mujoco")
+    assert run_cli(capsys, "simulate", "cubli", "--duration", "0.1", "--no-rerun", "--no-plot",
+                   "--out", str(tmp_path))[0] == 0
+    assert partials[1].exists()
+    live.communicate("", timeout=60)  # the live writer finishes: its file is renamed into place
+    assert live.returncode == 0 and target.read_text() == "half a model" and not hidden(tmp_path)
+
+
 def test_a_swap_cut_short_leaves_no_summary_and_the_next_run_cleans_up(tmp_path, monkeypatch):
     """A kill in the middle of the swap (simulated by a failing rename) leaves no summary vouching for a mixed
     set; the manifest lists both runs' files, so the next run removes the stale one."""
