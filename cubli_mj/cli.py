@@ -10,10 +10,10 @@ import argparse
 import json
 import math
 import os
-import signal
 import sys
 from pathlib import Path
 
+from cubli_mj import interrupts
 from cubli_mj.fileio import OutputError, OutputFolder, atomic_path, check_writable_folder, one_line, show
 from cubli_mj.params import ParamError
 from cubli_mj.resources import model_file
@@ -525,20 +525,6 @@ COMMANDS = {"simulate": cmd_simulate, "build": cmd_build, "linearize": cmd_linea
             "sweep": cmd_sweep, "view": cmd_view}
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised where SIGINT raises KeyboardInterrupt, so that both stop a run the same way."""
-
-    signum = signal.SIGTERM
-
-
-def _raise_terminated(signum, frame):
-    raise Terminated()
-
-
-def _exit_quietly(signum, frame):
-    os._exit(128 + signum)
-
-
 def _shut_down_rerun() -> None:
     """rerun's own exit handler, run here where an interrupt is handled rather than in the interpreter's exit."""
     rerun = sys.modules.get("rerun")
@@ -547,10 +533,23 @@ def _shut_down_rerun() -> None:
         rerun.unregister_shutdown()
 
 
+def _error(exc: OSError | ParamError | OutputError) -> int:
+    """The one line of a command that failed on bad input or a file it cannot use, and its exit status."""
+    if isinstance(exc, BrokenPipeError):  # the output was piped into something that stopped reading (| head)
+        sys.stdout = open(os.devnull, "w")
+        return EXIT_OK
+    if isinstance(exc, OSError):  # a file that cannot be read or written (the disk filled up, permissions)
+        name = f" {show(exc.filename)}:" if exc.filename else ""
+        sys.stderr.write(f"cubli-mj: error:{name} {one_line(str(exc.strerror or exc))}\n")
+    else:
+        sys.stderr.write(f"cubli-mj: error: {one_line(str(exc))}\n")
+    return EXIT_BAD_INPUT
+
+
 def _interrupted(exc: KeyboardInterrupt) -> int:
-    """The one line of an interrupted command and its exit status, 128 + the signal (130 SIGINT, 143 SIGTERM).
+    """The one line of the command interrupted by ``exc`` (from interrupts.cause) and its exit status, 128 + the
+    signal (130 SIGINT, 143 SIGTERM).
     An interrupted run writes nothing: its output folder keeps the previous run's files, as they were."""
-    signum = getattr(exc, "signum", signal.SIGINT)
     when = getattr(exc, "sim_time", None)
     at = f" at t = {when:.3f} s of the simulation" if when is not None else ""
     output = _STATE.get("output")
@@ -560,8 +559,7 @@ def _interrupted(exc: KeyboardInterrupt) -> int:
         what = f"; nothing of this run was written ({show(output.path)} keeps its previous files)"
     else:
         what = ""
-    sys.stderr.write(f"cubli-mj: interrupted by {signal.Signals(signum).name}{at}{what}\n")
-    return 128 + signum
+    return interrupts.report(exc.signum, at + what)
 
 
 #: what the running command has done with its output folder, for the message of an interrupt
@@ -569,37 +567,37 @@ _STATE: dict = {}
 
 
 def main(argv=None) -> int:
-    """The command line; ``argv`` None (the installed ``cubli-mj``) also takes over SIGINT and SIGTERM for the
-    process: either stops the command cleanly with 130 / 143 and one line, at any moment."""
+    """The command line; ``argv`` None (the program, ``cubli-mj``) also takes over SIGINT and SIGTERM for the
+    process (cubli_mj.interrupts): either stops the command cleanly with 130 / 143 and one line, at any
+    moment, and from the command's end on ends the process quietly."""
     program = argv is None
     if program:
-        signal.signal(signal.SIGTERM, _raise_terminated)
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        interrupts.take_over()
     _STATE.clear()
     try:
         try:
             args = _build_parser().parse_args(argv)
+            interrupts.check()  # a signal whose interrupt was swallowed while the parser imported the robots
             code = COMMANDS[args.command](args)
-        except (ParamError, OutputError) as exc:
-            sys.stderr.write(f"cubli-mj: error: {one_line(str(exc))}\n")
-            code = EXIT_BAD_INPUT
-        except BrokenPipeError:  # the output was piped into something that stopped reading (| head)
-            sys.stdout = open(os.devnull, "w")
-            code = EXIT_OK
-        except OSError as exc:  # a file that cannot be read or written (the disk filled up, permissions)
-            name = f" {show(exc.filename)}:" if exc.filename else ""
-            sys.stderr.write(f"cubli-mj: error:{name} {one_line(str(exc.strerror or exc))}\n")
-            code = EXIT_BAD_INPUT
+            interrupts.check()  # ... or while the command ran: it has finished, but it was asked to stop
+        except (ParamError, OutputError, OSError) as exc:
+            if interrupts.cause(exc) is not None:
+                raise
+            code = _error(exc)
         if program:
             _shut_down_rerun()
-    except KeyboardInterrupt as exc:
-        code = _interrupted(exc)
-    finally:
-        if program:  # from here to the process's end (the interpreter's exit handlers) a signal ends it quietly
-            signal.signal(signal.SIGINT, _exit_quietly)
-            signal.signal(signal.SIGTERM, _exit_quietly)
+            interrupts.end_quietly()
+    except BaseException as exc:  # the interrupt, or what a library made of it (ImportError, RuntimeError, ...)
+        interrupt = interrupts.cause(exc)
+        if program:
+            interrupts.end_quietly()
+        if interrupt is None:
+            raise
+        code = _interrupted(interrupt)
+    if program:
+        interrupts.exit_with(code)
     return code
 
 
-if __name__ == "__main__":
+if __name__ == "__main__":  # the program's entry is cubli_mj.__main__, which takes the signals over sooner
     sys.exit(main())

@@ -25,6 +25,8 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from cubli_mj import interrupts
+
 try:
     import fcntl
 except ImportError:  # Windows
@@ -286,7 +288,10 @@ class OutputFolder:
         the previous run's ``summary.json`` goes first, then each new file is renamed into place, then the files
         of the previous runs that this run does not rewrite (those the manifest lists; nothing else) are
         removed, then the new ``summary.json`` is renamed in. A kill in the middle leaves no summary (nothing
-        vouches for a mixed set) and a manifest listing both runs' files, which the next run cleans up."""
+        vouches for a mixed set) and a manifest listing both runs' files, which the next run cleans up. A signal
+        that came before, its interrupt swallowed on the way (cubli_mj.interrupts), stops it here: nothing is
+        swapped in."""
+        interrupts.check()  # a signal that came before the swap, its interrupt swallowed: nothing is written
         with _signals_held():
             self._swap(list(names))
 

@@ -29,7 +29,7 @@ LAYER_RULES = [
     *[(p, 4, L4) for p in ("cubli_mj.robots.*.experiments", "cubli_mj.robots.*.experiments.*")],
     *[(p, 0, L0) for p in ("cubli_mj.controllers", "cubli_mj.controllers.*", "cubli_mj.params",
                            "cubli_mj.quaternion", "cubli_mj.integrate", "cubli_mj.gyrostat", "cubli_mj.resources",
-                           "cubli_mj.fileio", "cubli_mj.models", "cubli_mj.sensors", "cubli_mj.elementwise", "cubli_mj.ccompile",
+                           "cubli_mj.fileio", "cubli_mj.interrupts", "cubli_mj.models", "cubli_mj.sensors", "cubli_mj.elementwise", "cubli_mj.ccompile",
                            "cubli_mj.robots.*.plant",
                            "cubli_mj.robots.*.analytic", "cubli_mj.robots.*.conventions", "cubli_mj.robots.*.eth_model",
                            "cubli_mj.robots.*.model_generated", "cubli_mj.robots.*.model_exact_generated",
@@ -48,7 +48,7 @@ LAYER_RULES = [
                            "cubli_mj.robots.*.lqr_report", "cubli_mj.robots.*.pivot_report",
                            "cubli_mj.experiments", "cubli_mj.sweeps", "cubli_mj.regions")],
     *[(p, 5, L5) for p in ("cubli_mj.api", "cubli_mj", "cubli_mj.bench", "cubli_mj.envs", "cubli_mj.envs.*")],
-    *[(p, 6, L6) for p in ("cubli_mj.cli", "cubli_mj.view")],
+    *[(p, 6, L6) for p in ("cubli_mj.cli", "cubli_mj.__main__", "cubli_mj.view")],
 ]
 
 FORBIDDEN_IN_CONTROLLERS = {"mujoco", "dm_control", "rerun", "yourdfpy", "matplotlib"}
