@@ -686,9 +686,15 @@ def _connect_ray(ray, address: str | bool, workers: int | None, threads: int) ->
     (``ray.init(address=...)``). Returns whether this call made the connection (then the caller shuts it
     down)."""
     import logging
+    import signal
+    import threading
 
     if ray.is_initialized():
         return False
+    # ray.init puts its own SIGTERM handler in place (sys.exit, and its core's stack dump on stderr): the
+    # caller's handlers go back afterwards, so that a signal stops a sweep the way the caller chose
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)} \
+        if threading.current_thread() is threading.main_thread() else {}
     try:
         if address is True:
             cpus = (workers or max(1, (os.cpu_count() or 1) // threads)) * threads
@@ -702,6 +708,10 @@ def _connect_ray(ray, address: str | bool, workers: int | None, threads: int) ->
         where = "a local Ray" if address is True else f"the Ray cluster at {address}"
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
         raise ParamError(f"--ray: could not connect to {where}: {first}") from None
+    finally:
+        for signum, handler in handlers.items():
+            if handler is not None:  # None: a handler not set from Python, which cannot be put back
+                signal.signal(signum, handler)
     return True
 
 

@@ -99,3 +99,26 @@ def test_the_cli_joins_a_cluster_starts_a_local_ray_and_rejects_a_bad_address(lo
     assert bad["status"] == 2 and "--ray 127.0.0.1:1: no Ray cluster answers there" in bad["stderr"]
     assert bad["stderr"].count("\n") == 1 and not (tmp_path / "bad").exists()
     assert done.stderr.count("\n") <= 2, done.stderr  # Ray's own logs stay off the terminal
+
+
+KEEPS_HANDLERS = """
+import os, signal, sys, time
+import ray
+from cubli_mj import sweeps
+
+handled = []
+signal.signal(signal.SIGTERM, lambda signum, frame: handled.append(signum))
+assert sweeps._connect_ray(ray, sys.argv[1], None, 1)
+os.kill(os.getpid(), signal.SIGTERM)
+time.sleep(0.2)  # the handler runs in the main thread, at its next check
+ray.shutdown()
+print(handled)
+"""
+
+
+def test_connecting_to_ray_keeps_the_callers_signal_handlers(local_ray):
+    """ray.init puts its own SIGTERM handler in place (sys.exit(15), and its core's stack dump); the sweep puts
+    the caller's back, so that SIGTERM stops cubli-mj sweep --ray with 143 and its one line."""
+    done = subprocess.run([sys.executable, "-c", KEEPS_HANDLERS, local_ray], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0 and done.stdout.strip() == "[15]", (done.returncode, done.stdout, done.stderr)
