@@ -13,8 +13,8 @@ from cubli_mj import interrupts
 def main() -> int:
     interrupts.take_over()
     try:
-        from cubli_mj.cli import main as command_line
-
+        with interrupts.held():  # the command line's modules imported: a signal meanwhile is handled after it
+            from cubli_mj.cli import main as command_line
         return command_line()
     except BaseException as exc:  # a signal before the command line handles them itself: nothing was written
         interrupt = interrupts.cause(exc)

@@ -576,10 +576,11 @@ def main(argv=None) -> int:
     _STATE.clear()
     try:
         try:
-            args = _build_parser().parse_args(argv)
-            interrupts.check()  # a signal whose interrupt was swallowed while the parser imported the robots
+            with interrupts.held():  # the robots' modules and their libraries imported: a signal waits for them
+                parser = _build_parser()
+            args = parser.parse_args(argv)
             code = COMMANDS[args.command](args)
-            interrupts.check()  # ... or while the command ran: it has finished, but it was asked to stop
+            interrupts.check()  # a signal whose interrupt a library swallowed: done, but asked to stop
         except (ParamError, OutputError, OSError) as exc:
             if interrupts.cause(exc) is not None:
                 raise

@@ -175,24 +175,6 @@ def _write_manifest(folder: Path, names: Sequence[str]) -> None:
         tmp.write_text(json.dumps({"written_by": "cubli-mj", "files": sorted(set(names))}, indent=1) + "\n")
 
 
-@contextlib.contextmanager
-def _signals_held():
-    """SIGINT and SIGTERM held back for the block (delivered when it ends), on the main thread where possible:
-    the swap of a run's files is never cut short by them."""
-    import signal
-    import threading
-
-    held = {signal.SIGINT, signal.SIGTERM}
-    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
-
-
 def _command_line() -> str:
     return " ".join(shlex.quote(a) for a in [Path(sys.argv[0]).name, *sys.argv[1:]]) if sys.argv else "?"
 
@@ -292,7 +274,7 @@ class OutputFolder:
         that came before, its interrupt swallowed on the way (cubli_mj.interrupts), stops it here: nothing is
         swapped in."""
         interrupts.check()  # a signal that came before the swap, its interrupt swallowed: nothing is written
-        with _signals_held():
+        with interrupts.held():  # the swap is never cut short by them
             self._swap(list(names))
 
     def _swap(self, names: list[str]) -> None:

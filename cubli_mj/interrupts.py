@@ -2,7 +2,8 @@
 
 :func:`take_over` makes both raise :class:`Interrupted` (a ``KeyboardInterrupt``) in the main thread, so that
 the command unwinds through its ``finally`` blocks (an output folder keeps its previous files) and ends with one
-line and exit status 128 + the signal (130 SIGINT, 143 SIGTERM). :func:`cause` finds the interrupt behind the
+line and exit status 128 + the signal (130 SIGINT, 143 SIGTERM); :func:`held` defers them over a block (the
+start-up's imports, the swap of a run's files). :func:`cause` finds the interrupt behind the
 error a library made of it (pybind11 turns one during a module's initialisation into ``ImportError:
 initialization failed``), and :func:`check` raises again an interrupt a library swallowed. Once a command is
 over, :func:`end_quietly` makes a signal end the process at once, and :func:`exit_with` its exit status final.
@@ -14,9 +15,11 @@ before anything heavy is imported.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import os
 import signal
 import sys
+import threading
 
 
 class Interrupted(KeyboardInterrupt):
@@ -73,6 +76,22 @@ def take_over() -> None:
     _over = False
     signal.signal(signal.SIGINT, _handle)
     signal.signal(signal.SIGTERM, _handle)
+
+
+@contextlib.contextmanager
+def held():
+    """SIGINT and SIGTERM held back for the block and delivered when it ends, on the main thread where
+    ``pthread_sigmask`` exists (elsewhere the block runs as it is). A process started in the block inherits
+    the held signals: a helper process a library starts meanwhile (glfw probes its library in one while MuJoCo
+    is imported) is not stopped halfway by a Ctrl-C meant for the command, with a traceback of its own."""
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def check() -> None:

@@ -96,6 +96,37 @@ def test_a_signal_during_start_up_is_one_line(tmp_path, entry, signum):
         assert not out.exists()
 
 
+def test_a_helper_process_of_the_start_up_runs_to_its_end(tmp_path):
+    """glfw probes its library in a child process while MuJoCo is imported: a signal used to cut the probe
+    short, and the orphaned child printed a traceback (EOFError) after the command's line. The start-up's
+    imports run with the signals held, and the child inherits them held (a Ctrl-C to the terminal's process
+    group cannot stop it halfway either)."""
+    for attempt in range(5):
+        out = tmp_path / f"new{attempt}"
+        proc = subprocess.Popen(CLI + LONG + ["--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                text=True)
+        children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children")
+        if not children.exists():
+            proc.kill()
+            pytest.skip("needs Linux's /proc/PID/task/TID/children")
+        t0 = time.monotonic()
+        while not (child := children.read_text().split()):
+            assert proc.poll() is None and time.monotonic() - t0 < 60
+            time.sleep(0.001)
+        try:
+            status = Path(f"/proc/{child[0]}/status").read_text()
+        except OSError:  # the probe was over before its status could be read
+            status = None
+        proc.send_signal(signal.SIGTERM)
+        _, stderr = proc.communicate(timeout=60)  # the child's stderr is this pipe too
+        assert proc.returncode == 143 and stderr.count("\n") == 1 and "Traceback" not in stderr, stderr
+        if status is not None:
+            blocked = int(next(line for line in status.splitlines() if line.startswith("SigBlk:")).split()[1], 16)
+            assert blocked >> (signal.SIGINT - 1) & 1 and blocked >> (signal.SIGTERM - 1) & 1, hex(blocked)
+            return
+    raise AssertionError("the probe never lived long enough to be looked at")
+
+
 EXEC_INTERRUPTED = """import signal, sys
 from cubli_mj import cli
 
