@@ -306,3 +306,61 @@ def test_the_elementwise_functions_give_libms_bits_on_arrays(compiled, monkeypat
     with pytest.raises(ValueError, match="domain"):
         elementwise.asin(np.array([0.5, 1.0 + 1e-12]))
     assert np.isnan(elementwise.acos(np.array([np.inf, np.nan]))).all()
+
+
+def _in_lanes(monkeypatch, two: bool) -> None:
+    """Fleets built from here on run in two lanes (at least 2 runs) or in one (any size)."""
+    monkeypatch.setattr(Fleet, "lane_min_runs", 1 if two else 10**9)
+
+
+def _assert_same_results(a, b) -> None:
+    for field in ("final_tilt_deg", "max_tilt_deg", "settling_time_s", "diverged", "divergence_time_s",
+                  "max_abs_torque_Nm", "max_abs_wheel_speed_rad_s", "final_wheel_speed_rad_s", "qpos", "qvel",
+                  "trajectory_qpos", "trajectory_qvel", "trajectory_ctrl", "trajectory_tilt_deg"):
+        assert np.array_equal(getattr(a, field), getattr(b, field), equal_nan=True), field
+    assert list(a.divergence_reason) == list(b.divergence_reason)
+
+
+@pytest.mark.parametrize("robot, controller", PAIRS)
+def test_two_lanes_give_the_numbers_of_one(robot, controller, monkeypatch):
+    """A fleet in two lanes (one stepping on MuJoCo's threads while the other's law runs) gives every run the bits
+    of the same fleet in one lane: six starts, two of them far out (the Cubli's fall: a stop inside a lane), over
+    1.5 s."""
+    start = get_robot(robot).start_tilt_deg(controller)
+    limit = cubli_mj.load_params(robot).simulation.divergence_tilt_deg
+    tilts = [start, 0.65 * limit, 0.5 * start, 1.3 * start, 0.8 * start, 0.68 * limit]
+    results = []
+    for two in (True, False):
+        _in_lanes(monkeypatch, two)
+        fleet = Fleet(robot, 6, controller=controller, nthread=2)
+        assert len(fleet._lanes) == (2 if two else 1)
+        results.append(fleet.run(1.5, tilt_deg=tilts, record=True))
+    _assert_same_results(*results)
+    if robot.startswith("cubli") and controller != "none":
+        assert results[0].diverged.tolist() == [False, True, False, False, False, True]
+
+
+def test_two_lanes_with_disturbances_own_laws_and_a_users_controller(monkeypatch):
+    """The same with per-run pushes and motor offsets (a push edge inside a tick of the Kugle's 200 Hz law), with
+    per-run nominal models (each lane stacks its own runs' laws) and with a user's controller, one per run."""
+    from cubli_mj.disturbances import Disturbances, MotorOffset, Push
+
+    both = Disturbances(pushes=(Push(0.5, 0.0725, torque=(0.3, -0.2, 0.1)),),
+                        motor_offsets=(MotorOffset((0.05, 0.05, 0.05), 0.3, 0.2),))
+    push = Disturbances(pushes=(Push(0.2031, 0.05, torque=(-0.4, 0.1, 0.0)),))
+    base = cubli_mj.load_params("kugle")
+    own = [base.with_overrides({"body.mass": base.body.mass * s}) for s in (0.9, 1.0, 1.15, 1.0)]
+    cases = [
+        lambda: Fleet("kugle", 4, controller="smc", nthread=2).run(
+            1.0, tilt_deg=[2.0, 3.0, 1.0, 2.5], disturbances=[both, push, None, push], record=True),
+        lambda: Fleet("kugle", 4, controller="smc", controller_params=own, nthread=2).run(
+            1.0, tilt_deg=4.0, record=True),
+        lambda: Fleet("cubli", 4, make_controller=UserPD, nthread=2).run(
+            1.0, tilt_deg=[10.0, 5.0, 2.0, 8.0], record=True),
+    ]
+    for case in cases:
+        results = []
+        for two in (True, False):
+            _in_lanes(monkeypatch, two)
+            results.append(case())
+        _assert_same_results(*results)
