@@ -536,15 +536,15 @@ class Fleet:
                 max_speed[rows] = np.maximum(max_speed[rows], np.abs(speed_of(rows, qvel[rows])).max(axis=1))
             q, v = qpos[rows], qvel[rows]
             if traj_q is not None:
-                traj_q[active, k] = q
+                traj_q[rows, k] = q
             if traj_v is not None:
-                traj_v[active, k] = v
+                traj_v[rows, k] = v
             tilt = self._tilts_deg(q)
             if traj_tilt is not None:
-                traj_tilt[active, k] = tilt
-            final_tilt[active] = tilt
-            max_tilt[active] = np.maximum(max_tilt[active], tilt)
-            last_outside[active] = np.where(tilt > band[active], k, last_outside[active])
+                traj_tilt[rows, k] = tilt
+            final_tilt[rows] = tilt  # (rows: a slice while all the lane's runs go on, cheaper than active)
+            max_tilt[rows] = np.maximum(max_tilt[rows], tilt)
+            last_outside[rows] = np.where(tilt > band[rows], k, last_outside[rows])
             finite = np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)
             fell = ~finite | (tilt > limit)
             if fell.any():
@@ -591,7 +591,7 @@ class Fleet:
                                 speed_of(rows, v))
             ctrl[rows] = tau
             if traj_u is not None:
-                traj_u[active, k] = tau
+                traj_u[rows, k] = tau
             max_tau[rows] = np.maximum(max_tau[rows], np.abs(tau).max(axis=1))
             if qfrc is not None:  # held over the tick (the single path evaluates them at every RK4 stage)
                 f = np.zeros((len(active), m.nv))
