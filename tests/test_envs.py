@@ -26,6 +26,9 @@ def test_every_robot_has_an_environment_and_the_ids_are_registered():
                         "cubli_mj/KugleVelocity-v0"}
     assert {t.robot for t in cubli_mj.envs.TASKS.values()} == {"cubli", "pendulum6dof", "kugle"}
     assert all(i in gymnasium.registry for i in IDS)
+    # every registered id is in ALL_ENV_IDS, so it has its check_env: here (IDS) or in tests/test_envs_jump.py
+    assert {i for i in gymnasium.registry if i.startswith("cubli_mj/")} == set(cubli_mj.envs.ALL_ENV_IDS) == \
+        {*IDS, cubli_mj.envs.JUMP_ENV_ID}
 
 
 @pytest.mark.parametrize("env_id", IDS)

@@ -19,7 +19,7 @@ from cubli_mj.robots.cubli_contact import conventions  # noqa: E402
 
 def test_check_env_and_spaces():
     assert JUMP_ENV_ID == cubli_mj.envs.JUMP_ENV_ID and JUMP_ENV_ID in gymnasium.registry
-    assert JUMP_ENV_ID not in cubli_mj.envs.ENV_IDS  # no fleet, no dm_env form
+    assert JUMP_ENV_ID not in cubli_mj.envs.ENV_IDS  # no fleet (its dm_env form: tests/test_envs_dm.py)
     env = gymnasium.make(JUMP_ENV_ID)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*infinity.*")  # the unbounded entries (positions, rates)
@@ -90,6 +90,38 @@ def test_make_vec_steps_the_copies_one_after_the_other():
     obs, reward, terminated, truncated, _ = envs.step(np.zeros((2, 6)))
     assert obs.shape == (2, 19) and not terminated.any()
     envs.close()
+    from cubli_mj.envs.vector import FleetVectorEnv
+
+    with pytest.raises(ParamError, match="brakes"):  # the fleet's threads cannot call the Python brakes
+        FleetVectorEnv(2, JUMP_ENV_ID)
+
+
+def test_only_the_jump_engine_runs_the_jump_up():
+    """The plain engine (3 actions, no brakes, no face start) refuses the jump-up, the jump engine every other task."""
+    from cubli_mj.envs.core import TaskRun
+    from cubli_mj.envs.jump import JumpTaskRun
+
+    with pytest.raises(ParamError, match="JumpTaskRun"):
+        TaskRun(JUMP_ENV_ID)
+    with pytest.raises(ParamError, match="jump-up's engine"):
+        JumpTaskRun("CubliBalance")
+
+
+def test_controller_policies_on_the_jump_up():
+    """As baselines: jump-up's action carries its brake commands, a vertex controller's releases the brakes, and
+    edge-lqr (its runs start on the edge) does not apply."""
+    from cubli_mj.envs.baselines import ControllerPolicy
+
+    env = gymnasium.make(JUMP_ENV_ID)
+    obs, info = env.reset(seed=0)
+    jump, vertex = ControllerPolicy(env, "jump-up"), ControllerPolicy(env, "nonlinear")
+    jump.reset(info)
+    vertex.reset(info)
+    assert jump(obs, info).shape == vertex(obs, info).shape == (6,)
+    assert jump.brake is jump.law.brake and vertex(obs, info)[3:].tolist() == [0.0, 0.0, 0.0]
+    with pytest.raises(ParamError, match="does not apply"):
+        ControllerPolicy(env, "edge-lqr")
+    env.close()
 
 
 def test_the_docs_example_runs():

@@ -13,19 +13,23 @@ Ids: ``cubli_mj/CubliBalance-v0``, ``cubli_mj/Pendulum6DofBalance-v0``, ``cubli_
 :class:`cubli_mj.envs.vector.FleetVectorEnv` (N runs stepped together on MuJoCo's threads). And
 ``cubli_mj/CubliJumpUp-v0`` (:data:`JUMP_ENV_ID`, :mod:`cubli_mj.envs.jump`): the Cubli on a floor from a face
 onto its vertex with the motors and the wheel brakes (its vector environment is Gymnasium's synchronous one);
-``cubli_mj.envs.load(robot, task)`` a ``dm_env.Environment``. docs/envs.md documents the spaces, reward, options
+:data:`ALL_ENV_IDS` all five. ``cubli_mj.envs.load(robot, task)`` gives any of them as a ``dm_env.Environment``
+(``load("cubli-contact", "jump-up")`` the jump-up). docs/envs.md documents the spaces, reward, options
 and the baselines.
 """
 
 from __future__ import annotations
 
-from cubli_mj.envs.tasks import BY_ROBOT_AND_TASK, TASKS, get_task
+from cubli_mj.envs.tasks import BY_ROBOT_AND_TASK, JUMP_TASK, TASKS, get_task
 
+#: the ids of the tasks on the fleet engine's vector env
 ENV_IDS = tuple(t.env_id for t in TASKS.values())
-#: the jump-up's id (cubli_mj/envs/jump.py), apart from ENV_IDS: no fleet, no dm_env form
-JUMP_ENV_ID = "cubli_mj/CubliJumpUp-v0"
+#: the jump-up's id (cubli_mj/envs/jump.py), apart from ENV_IDS: no fleet (its brakes are Python)
+JUMP_ENV_ID = JUMP_TASK.env_id
+#: every registered id
+ALL_ENV_IDS = (*ENV_IDS, JUMP_ENV_ID)
 
-__all__ = ["ENV_IDS", "JUMP_ENV_ID", "TASKS", "get_task", "load", "register_envs"]
+__all__ = ["ALL_ENV_IDS", "ENV_IDS", "JUMP_ENV_ID", "TASKS", "get_task", "load", "register_envs"]
 
 
 def register_envs() -> None:
@@ -43,12 +47,12 @@ def register_envs() -> None:
             kwargs={"task": task.name},
         )
     if JUMP_ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=JUMP_ENV_ID, entry_point="cubli_mj.envs.jump:CubliJumpUpEnv")
+        gymnasium.register(id=JUMP_ENV_ID, entry_point="cubli_mj.envs.gym_env:CubliJumpUpEnv")
 
 
 def load(robot: str, task: str = "balance", **kwargs):
-    """The ``dm_env.Environment`` of ``robot``'s ``task`` (``"balance"``; the Kugle also ``"velocity"``), the same
-    task as the Gymnasium id; ``kwargs`` as :class:`cubli_mj.envs.dm.DmEnv` takes them (``seed``, ``params``,
+    """The ``dm_env.Environment`` of ``robot``'s ``task`` (``"balance"``; the Kugle also ``"velocity"``; the
+    ``"cubli-contact"`` ``"jump-up"``), the same task as the Gymnasium id; ``kwargs`` as :class:`cubli_mj.envs.dm.DmEnv` takes them (``seed``, ``params``,
     ``overrides``, ``estimator``, ``sensor_noise``, ``action``, ``duration_s``, ``randomize``, ``options``)."""
     from cubli_mj.envs.dm import DmEnv
     from cubli_mj.params import ParamError

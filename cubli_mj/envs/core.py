@@ -88,10 +88,16 @@ class TaskRun:
         record: keep every step of the current episode, for :meth:`trajectory` and :meth:`write_rerun`.
     """
 
+    #: the brake commands an action carries after the torques (the jump-up's engine: 3)
+    n_brakes = 0
+
     def __init__(self, task, *, params=None, overrides: Sequence[str] = (), estimator: str | None = None,
                  sensor_noise: bool | None = None, action: str = "normalized", duration_s: float | None = None,
                  randomize: Mapping | None = None, record: bool = False):
         self.task = task if isinstance(task, T.Task) else T.get_task(task)
+        if (self.task == T.JUMP_TASK) != (self.n_brakes > 0):
+            raise ParamError(f"{self.task.env_id}: the jump-up's episodes need its engine with the wheel brakes "
+                             "(cubli_mj.envs.jump.JumpTaskRun), and that engine runs the jump-up only")
         self.spec = get_robot(self.task.robot)
         if action not in ACTIONS:
             raise ParamError(f"action={action!r}: allowed: {', '.join(ACTIONS)}")

@@ -3,7 +3,9 @@
 
 Specs: the observation is an ordered dict of named arrays, ``qpos`` (nq,) and ``qvel`` (nv,) in the robot's layout
 and, for the velocity task, ``velocity_command`` (2,) [m/s]; the action a ``BoundedArray`` (nu,) in [-1, 1]
-(normalised torques; ``action="torque"``: N m within the torque limit). A fall ends the episode with discount 0
+(normalised torques; ``action="torque"``: N m within the torque limit); the jump-up's (``load("cubli-contact",
+"jump-up")``, :mod:`cubli_mj.envs.jump`) a ``BoundedArray`` (6,), the three torques then the three brake commands
+in [0, 1], its minimum and maximum per entry. A fall ends the episode with discount 0
 (``dm_env.termination``), the time limit with discount 1 (``dm_env.truncation``). A step after the last one, or
 on a fresh environment, starts a new episode (as ``dm_env`` asks). ``env.info`` is the last step's Gymnasium-style
 ``info`` (the physical quantities), ``env.sim`` the episode's :class:`cubli_mj.Sim`.
@@ -18,14 +20,16 @@ import dm_env
 import numpy as np
 from dm_env import specs
 
+from cubli_mj.envs import tasks as T
 from cubli_mj.envs.core import TaskRun
+from cubli_mj.envs.jump import JumpTaskRun
 
 
 class DmEnv(dm_env.Environment):
     """A task as a ``dm_env.Environment`` (module docstring).
 
     Args:
-        task: the task's name or id.
+        task: the task's name or id (the jump-up's runs on its engine with the brakes, ``JumpTaskRun``).
         seed: the seed of the episodes' draws (None: fresh entropy); the same seed gives the same episodes.
         options: reset options for every episode (those of the Gymnasium environment's ``reset``).
         **kwargs: for :class:`cubli_mj.envs.core.TaskRun` (``params``, ``overrides``, ``estimator``,
@@ -33,7 +37,8 @@ class DmEnv(dm_env.Environment):
     """
 
     def __init__(self, task: str, *, seed: int | None = None, options: Mapping | None = None, **kwargs):
-        self.core = TaskRun(task, **kwargs)
+        resolved = task if isinstance(task, T.Task) else T.get_task(task)
+        self.core = (JumpTaskRun if resolved == T.JUMP_TASK else TaskRun)(resolved, **kwargs)
         self.task = self.core.task
         self._rng = np.random.default_rng(seed)
         self.options = dict(options or {})
@@ -77,8 +82,11 @@ class DmEnv(dm_env.Environment):
         return out
 
     def action_spec(self):
-        limit = 1.0 if self.core.action_type == "normalized" else self.core.torque_limit
-        return specs.BoundedArray((self.core.nu,), np.float64, -limit, limit, "action")
+        low, high = self.core.action_bounds()
+        shape = low.shape
+        if (low == low[0]).all() and (high == high[0]).all():  # one bound for every entry: as scalars
+            low, high = low[0], high[0]
+        return specs.BoundedArray(shape, np.float64, low, high, "action")
 
     def reward_spec(self):
         return specs.Array((), np.float64, "reward")

@@ -15,6 +15,8 @@ import gymnasium as gym
 import numpy as np
 
 from cubli_mj.envs.core import TaskRun
+from cubli_mj.envs.jump import JumpTaskRun
+from cubli_mj.envs.tasks import JUMP_TASK
 
 
 def observation_bounds(labels) -> tuple[np.ndarray, np.ndarray]:
@@ -48,7 +50,7 @@ class CubliMjEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
-    #: the episodes' engine (the jump-up's adds the brakes: cubli_mj/envs/jump.py)
+    #: the episodes' engine (the jump-up's adds the brakes: cubli_mj/envs/jump.py, CubliJumpUpEnv below)
     core_class = TaskRun
 
     def __init__(self, task: str = "CubliBalance", render_mode: str | None = None, width: int = 480,
@@ -100,3 +102,13 @@ class CubliMjEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+class CubliJumpUpEnv(CubliMjEnv):
+    """``cubli_mj/CubliJumpUp-v0`` (:mod:`cubli_mj.envs.jump`: actions of six entries, the three torques then the
+    three brake commands in [0, 1]); the arguments of :class:`CubliMjEnv`."""
+
+    core_class = JumpTaskRun
+
+    def __init__(self, task: str = JUMP_TASK.name, **kwargs):
+        super().__init__(task, **kwargs)

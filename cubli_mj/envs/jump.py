@@ -1,4 +1,4 @@
-"""The jump-up as an environment: ``cubli_mj/CubliJumpUp-v0`` (Gymnasium), the Cubli on a floor lying on a face,
+"""The jump-up as an environment: ``cubli_mj/CubliJumpUp-v0`` (Gymnasium and dm_env), the Cubli on a floor lying on a face,
 to be brought up onto its vertex and balanced there with the motors and the wheel brakes (docs/cubli-contact.md).
 
 Spaces. Observation: as every task's, the robot's ``qpos`` (10) then ``qvel`` (9) in the cubli-contact layout.
@@ -11,27 +11,29 @@ from the vertical (``simulation.divergence_tilt_deg = 90``; the face is at 54.7 
 1 - (54.7/90)^2 = 0.63 a step and standing on the vertex 1; success: not fallen and within 1 deg at the time limit
 (4 s). ``info`` adds ``brake_command`` and ``brake_torque`` [N m].
 
-The brakes are Python at every RK4 stage, which the fleet engine's threads cannot call, so ``gymnasium.make_vec``
-steps this id's copies one after the other (Gymnasium's synchronous vector environment). The shipped jump-up
-controller is its baseline (tests/test_envs_jump.py: driven by it, an episode steps what ``cubli-mj simulate
-cubli-contact --controller jump-up`` steps).
+This module is the task's engine, :class:`JumpTaskRun` (no RL library): the Gymnasium environment
+(``cubli_mj.envs.gym_env.CubliJumpUpEnv``) and the dm_env one (``cubli_mj.envs.load("cubli-contact", "jump-up")``,
+:class:`cubli_mj.envs.dm.DmEnv`) both step it. The brakes are Python at every RK4 stage, which the fleet engine's
+threads cannot call, so ``gymnasium.make_vec`` steps this id's copies one after the other (Gymnasium's synchronous
+vector environment). The shipped jump-up controller is its baseline (tests/test_envs_jump.py: driven by it, an
+episode steps what ``cubli-mj simulate cubli-contact --controller jump-up`` steps; docs/envs.md's table).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from cubli_mj.envs import tasks as T
 from cubli_mj.envs.core import HeldAction, TaskRun
-from cubli_mj.envs.gym_env import CubliMjEnv
+from cubli_mj.envs.tasks import JUMP_TASK
 from cubli_mj.params import ParamError
 
-JUMP_TASK = T.Task("CubliJumpUp", "cubli-contact", "jump-up", (0.0, 0.0), duration_s=4.0, success_tilt_deg=1.0,
-                   description="the Cubli on a floor, from lying on a face up onto its vertex with the motors and "
-                               "the wheel brakes, balanced there")
 JUMP_ENV_ID = JUMP_TASK.env_id
 #: the parameters every episode runs with (what ``cubli_mj.make(..., controller="jump-up")`` sets too)
 JUMP_OVERRIDES = ("contact.stance=face", "simulation.divergence_tilt_deg=90")
+#: the brake commands an action carries after the torques
+N_BRAKES = 3
+
+__all__ = ["JUMP_ENV_ID", "JUMP_OVERRIDES", "JUMP_TASK", "HeldActionAndBrakes", "JumpTaskRun", "N_BRAKES"]
 
 
 class HeldActionAndBrakes(HeldAction):
@@ -39,15 +41,17 @@ class HeldActionAndBrakes(HeldAction):
 
     def __init__(self, nu: int):
         super().__init__(nu)
-        self.brake = [0.0, 0.0, 0.0]
+        self.brake = [0.0] * N_BRAKES
 
     def reset(self) -> None:
         super().reset()
-        self.brake[:] = [0.0, 0.0, 0.0]
+        self.brake[:] = [0.0] * N_BRAKES
 
 
 class JumpTaskRun(TaskRun):
     """:class:`cubli_mj.envs.core.TaskRun` of the jump-up: actions of six entries, torques then brakes."""
+
+    n_brakes = N_BRAKES
 
     def __init__(self, task=JUMP_TASK, *, overrides=(), **kwargs):
         if task not in (JUMP_TASK, JUMP_TASK.name, JUMP_ENV_ID):
@@ -59,12 +63,13 @@ class JumpTaskRun(TaskRun):
 
     def action_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         low, high = super().action_bounds()
-        return np.concatenate([low, np.zeros(3)]), np.concatenate([high, np.ones(3)])
+        return np.concatenate([low, np.zeros(N_BRAKES)]), np.concatenate([high, np.ones(N_BRAKES)])
 
     def step(self, action):
         a = np.asarray(action, dtype=float).reshape(-1)
-        if a.shape != (self.nu + 3,):
-            raise ParamError(f"action of shape {np.shape(action)}: expected ({self.nu + 3},): torques, then brakes")
+        if a.shape != (self.nu + N_BRAKES,):
+            raise ParamError(f"action of shape {np.shape(action)}: expected ({self.nu + N_BRAKES},): torques, then "
+                             "brakes")
         if not np.isfinite(a).all():
             raise ParamError(f"action {a.tolist()}: not finite")
         brake = np.clip(a[self.nu:], 0.0, 1.0)
@@ -74,12 +79,3 @@ class JumpTaskRun(TaskRun):
         info["brake_command"] = brake
         info["brake_torque"] = np.array(self.sim.simulation.constraint.torques(d.time, d.qvel))
         return obs, reward, terminated, truncated, info
-
-
-class CubliJumpUpEnv(CubliMjEnv):
-    """``cubli_mj/CubliJumpUp-v0`` (module docstring); the arguments of :class:`cubli_mj.envs.gym_env.CubliMjEnv`."""
-
-    core_class = JumpTaskRun
-
-    def __init__(self, task: str = JUMP_TASK.name, **kwargs):
-        super().__init__(task, **kwargs)

@@ -55,7 +55,7 @@ class Task:
 
     name: str  # the id without namespace and version, e.g. "CubliBalance"
     robot: str
-    task: str  # "balance" | "velocity"
+    task: str  # "balance" | "velocity" | "jump-up" (JUMP_TASK)
     tilt_deg: tuple[float, float]
     duration_s: float = 5.0
     velocity_range: float = 0.0
@@ -82,16 +82,26 @@ TASKS: dict[str, Task] = {t.name: t for t in (
                      "heading frame) from (a, -a, a), |a| <= 3 deg"),
 )}
 
-#: (robot, task) -> the task's name, for cubli_mj.envs.load
-BY_ROBOT_AND_TASK = {(t.robot, t.task): t.name for t in TASKS.values()}
+#: the jump-up (cubli_mj/envs/jump.py): the Cubli on a floor, apart from TASKS (whose ids the fleet's vector env
+#: steps): its episodes need the wheel brakes at every RK4 stage, Python, and actions of six entries (torques, then
+#: brake commands), which its engine ``cubli_mj.envs.jump.JumpTaskRun`` adds
+JUMP_TASK = Task("CubliJumpUp", "cubli-contact", "jump-up", (0.0, 0.0), duration_s=4.0, success_tilt_deg=1.0,
+                 description="the Cubli on a floor, from lying on a face up onto its vertex with the motors and "
+                             "the wheel brakes, balanced there")
+
+#: (robot, task) -> the task's name, for cubli_mj.envs.load (the jump-up's too)
+BY_ROBOT_AND_TASK = {(t.robot, t.task): t.name for t in (*TASKS.values(), JUMP_TASK)}
 
 
 def get_task(name: str) -> Task:
-    """The task of an id (``cubli_mj/CubliBalance-v0``) or a name (``CubliBalance``)."""
+    """The task of an id (``cubli_mj/CubliBalance-v0``) or a name (``CubliBalance``), :data:`JUMP_TASK`'s too."""
     key = name.split("/")[-1]
     key = key[: key.rindex("-v")] if "-v" in key else key
+    if key == JUMP_TASK.name:
+        return JUMP_TASK
     if key not in TASKS:
-        raise ParamError(f"unknown environment {name!r}; allowed: {', '.join(t.env_id for t in TASKS.values())}")
+        allowed = ", ".join(t.env_id for t in (*TASKS.values(), JUMP_TASK))
+        raise ParamError(f"unknown environment {name!r}; allowed: {allowed}")
     return TASKS[key]
 
 

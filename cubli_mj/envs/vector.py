@@ -65,6 +65,9 @@ class FleetVectorEnv(VectorEnv):
         if action not in ACTIONS:
             raise ParamError(f"action={action!r}: allowed: {', '.join(ACTIONS)}")
         self.task = task if isinstance(task, T.Task) else T.get_task(task)
+        if self.task == T.JUMP_TASK:
+            raise ParamError(f"FleetVectorEnv: {self.task.env_id}'s wheel brakes are Python at every RK4 stage, which "
+                             "the fleet's threads cannot call (gymnasium.make_vec steps its copies one by one)")
         self.fleet = fleet = Fleet(self.task.robot, int(num_envs), controller="none",
                                    params=base_params(self.task, params, overrides), nthread=nthread)
         if fleet.passive is not None:
