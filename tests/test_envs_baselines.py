@@ -43,3 +43,20 @@ def test_the_script_replaces_only_the_given_environments_rows():
     assert again == merged.replace("jump note.", "second.")
     kugle = script.merged_block(again, [], "Rows of `cubli_mj/KugleBalance-v0`: k.", {"cubli_mj/KugleBalance-v0"})
     assert "smc" not in kugle and "Rows of `cubli_mj/CubliBalance-v0`: (a run" in kugle
+
+
+def test_the_docs_table_has_every_controller_on_every_environment():
+    """docs/envs.md's baselines: a row for every shipped controller of each registered id's robot, or the footer
+    says it does not apply there."""
+    import re
+    from pathlib import Path
+
+    import cubli_mj
+    from cubli_mj.envs import ALL_ENV_IDS, get_task
+
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "envs.md").read_text()
+    block = docs[docs.index("<!-- baselines -->"):docs.index("<!-- /baselines -->")]
+    rows = set(re.findall(r"^\| `([^`]+)` \| `([^`]+)` \|", block, re.M))
+    left_out = set((e, c) for c, e in re.findall(r"`([^`]+)` on `([^`]+)`", block))
+    assert left_out == {("cubli_mj/CubliJumpUp-v0", "edge-lqr")} and not rows & left_out
+    assert rows | left_out == {(e, c) for e in ALL_ENV_IDS for c in cubli_mj.list_controllers(get_task(e).robot)}
