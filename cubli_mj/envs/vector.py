@@ -13,8 +13,15 @@ them equal). Autoreset is Gymnasium's default ``NEXT_STEP``: the step after an e
 episode's first observation (its action ignored, reward 0, neither terminated nor truncated), drawn with the
 episode's own generator and the options of the last ``reset``.
 
-Not here (the single environment has them): estimators and sensor noise, per-reset parameter randomisation
-(``options["params"]``), disturbances, rendering.
+Parameter randomisation (``options["params"]``, the constructor's ``randomize``) as the single environment's:
+each new episode draws its parameter set from its own generator first (:func:`cubli_mj.envs.tasks.draw_params`),
+then its start on that set's Sim (``cubli_mj.make``, about 0.2-0.4 s an episode, as the single environment's
+reset), and runs on that Sim's compiled model (``Batch.set_models``: MuJoCo's threads step each episode on its own
+model) behind that set's motor limits; the action's scale and the reward's normalisation stay the nominal
+parameters', as in the single environment. Not randomised here: ``controller.*`` and ``simulation.*`` (the
+control period and the physics step are the fleet's, one for every episode), or a draw that adds passive forces.
+
+Not here (the single environment has them): estimators and sensor noise, disturbances, rendering.
 
 ``info`` (arrays over the N episodes): ``time`` [s], ``tilt_deg``, ``torque`` (applied) [N m], ``wheel_speed``
 [rad/s], ``reward_terms``; with masks (``info["_key"]``): ``is_success`` and ``divergence_reason`` for the
@@ -25,6 +32,8 @@ from __future__ import annotations
 
 import math
 from contextlib import nullcontext
+from dataclasses import dataclass
+from typing import Mapping
 
 import gymnasium as gym
 import mujoco
@@ -37,9 +46,23 @@ from cubli_mj.envs.core import ACTIONS, base_params
 from cubli_mj.envs.gym_env import observation_bounds
 from cubli_mj.fleet import Fleet, limit_torques, wheel_speed_of
 from cubli_mj.params import ParamError
+from cubli_mj.sim import make
 from cubli_mj.simulation import control_callback
 
-UNSUPPORTED = ("params", "estimator", "sensor_noise", "sensor_seed", "disturbances")
+UNSUPPORTED = ("estimator", "sensor_noise", "sensor_seed", "disturbances")
+#: parameter sections an episode's draw may not vary on the fleet (module docstring)
+FIXED_SECTIONS = ("controller", "simulation")
+
+
+@dataclass
+class _RowLimits:
+    """The motor limits of each episode, (n, 1) columns broadcast over the motors (``limit_torques`` reads them)."""
+
+    torque_limit: np.ndarray
+    no_load_speed: np.ndarray
+
+    def of(self, rows) -> "_RowLimits":
+        return _RowLimits(self.torque_limit[rows], self.no_load_speed[rows])
 
 
 class FleetVectorEnv(VectorEnv):
@@ -50,13 +73,15 @@ class FleetVectorEnv(VectorEnv):
         task: the task's name or id (set by the registration).
         nthread: MuJoCo's threads (0: one per CPU).
         params, overrides, action, duration_s: as for the single environment.
+        randomize: default parameter randomisation of every episode, as the single environment's (a reset's
+            ``options["params"]`` replaces it; module docstring).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, num_envs: int = 1, task: str = "CubliBalance", *, nthread: int = 0, params=None,
                  overrides=(), action: str = "normalized", duration_s: float | None = None,
-                 render_mode: str | None = None, **unsupported):
+                 randomize: Mapping | None = None, render_mode: str | None = None, **unsupported):
         if unsupported:
             raise ParamError(f"FleetVectorEnv: {', '.join(sorted(unsupported))} not supported on the fleet engine "
                              "(the single environment has them: gymnasium.make_vec(..., vectorization_mode='sync'))")
@@ -110,19 +135,63 @@ class FleetVectorEnv(VectorEnv):
         self._steps = np.zeros(n, int)
         self._ended = np.zeros(n, bool)
         self._callback = fleet.native_constraint
+        self._randomize = dict(randomize or {})
+        self._check_randomize(self._randomize)
+        nominal = fleet.robot.motor_limits(fleet.params)
+        self._models = [m] * n  # each episode's model (kept alive while the batch steps it)
+        self._limits = _RowLimits(np.full((n, 1), float(nominal.torque_limit)),
+                                  np.full((n, 1), float(nominal.no_load_speed)))
+        self._randomized = False  # whether any episode has run on its own model
 
     # --- episodes -------------------------------------------------------------------------------------------
 
+    def _check_randomize(self, randomize) -> None:
+        if not isinstance(randomize, Mapping):
+            raise ParamError(f"options['params'] = {randomize!r}: a mapping of 'section.key' to [lo, hi]")
+        fixed = sorted(k for k in randomize if k.partition(".")[0] in FIXED_SECTIONS)
+        if fixed:
+            raise ParamError(f"parameter randomisation of {fixed}: not on the fleet engine, whose control period and "
+                             f"physics step are one for every episode (use the single environment)")
+
+    def _episode_sim(self, params):
+        """The Sim of an episode's drawn parameter set, as the single environment builds it."""
+        fleet = self.fleet
+        sim = make(self.task.robot, controller="none", params=params)
+        m, m0 = sim.model, fleet.model
+        if (m.nq, m.nv, m.nu, m.nbody, m.nsensordata) != (m0.nq, m0.nv, m0.nu, m0.nbody, m0.nsensordata):
+            raise ParamError(f"parameters {params.overrides}: the model's layout changes; randomise parameters of "
+                             "one model variant only")
+        if not (np.array_equal(m.actuator_gear, m0.actuator_gear) and np.array_equal(m.actuator_trnid, m0.actuator_trnid)):
+            raise ParamError(f"parameters {params.overrides}: they change the motors' gear or joints, which the fleet "
+                             "reads the wheel rates through for every episode (use the single environment)")
+        if m.opt.timestep != m0.opt.timestep or fleet.robot.passive_forces(params) is not None:
+            raise ParamError(f"parameters {params.overrides}: they change the physics step or add passive forces, "
+                             "which the fleet has one of for every episode (use the single environment)")
+        return sim
+
     def _start(self, rows: np.ndarray) -> None:
-        """New episodes in ``rows``: their starts drawn from their own generators with the last reset's options."""
+        """New episodes in ``rows``: their parameters and starts drawn from their own generators with the last
+        reset's options (in the single environment's order: parameters, start, command, sensor seed)."""
         fleet, b = self.fleet, self.fleet.batch
-        starts = []
+        randomize = self._options.get("params", self._randomize)
+        starts, models, limits = [], {}, {}
         for r in rows:
             rng = self._rngs[r]
-            qpos, qvel, _ = T.draw_start(fleet.sim, self.task, rng, self._options)
+            params, _ = T.draw_params(fleet.params, randomize, rng)
+            sim = fleet.sim if params is fleet.params else self._episode_sim(params)
+            if sim.model is not self._models[r]:
+                models[r], limits[r] = sim.model, fleet.robot.motor_limits(params)
+            qpos, qvel, _ = T.draw_start(sim, self.task, rng, self._options)
             self._command[r] = T.draw_velocity(self.task, rng, self._options)
             rng.integers(2 ** 31 - 1)  # the sensor seed the single environment draws
             starts.append((qpos, qvel))
+        if models:  # (once every draw went through: a refused one changes nothing)
+            for r, model in models.items():
+                self._models[r] = model
+                self._limits.torque_limit[r] = limits[r].torque_limit
+                self._limits.no_load_speed[r] = limits[r].no_load_speed
+            self._randomized = any(model is not fleet.model for model in self._models)
+            b.set_models(self._models if self._randomized else None)
         ids = np.asarray(rows, dtype=np.int64)
         b.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
         self._qpos[ids] = np.array([s[0] for s in starts])
@@ -134,12 +203,14 @@ class FleetVectorEnv(VectorEnv):
 
     def reset(self, *, seed=None, options: dict | None = None):
         """Every episode anew; ``seed`` an int (episode i seeded with seed + i) or one per episode; ``options``
-        those of the single environment, for every episode (not ``params``, ``estimator``, ``sensor_noise``,
-        ``disturbances``)."""
+        those of the single environment, for every episode (``params`` too; not ``estimator``, ``sensor_noise``,
+        ``sensor_seed``, ``disturbances``)."""
         options = dict(options or {})
         bad = sorted(set(options) & set(UNSUPPORTED))
         if bad:
             raise ParamError(f"reset options {bad}: not supported on the fleet engine (use the single environment)")
+        if "params" in options:
+            self._check_randomize(options["params"])
         if seed is not None:
             seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, (int, np.integer)) else list(seed)
             if len(seeds) != self.num_envs:
@@ -171,7 +242,8 @@ class FleetVectorEnv(VectorEnv):
         if len(going):
             ids = None if len(going) == n else going.astype(np.int64)
             rows = slice(None) if ids is None else going
-            applied = limit_torques(self.fleet.limits, torque[rows], self._speed(self._qvel[rows]))
+            limits = self._limits.of(rows) if self._randomized else self.fleet.limits
+            applied = limit_torques(limits, torque[rows], self._speed(self._qvel[rows]))
             self._ctrl[rows] = applied
             before = b.warning[:, :, 1].sum(axis=1)
             with control_callback(self._callback) if self._callback is not None else nullcontext():
