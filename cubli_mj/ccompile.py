@@ -16,8 +16,9 @@ import shlex
 import shutil
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
+
+from cubli_mj.fileio import atomic_path
 
 
 class NativeUnavailable(RuntimeError):
@@ -53,17 +54,12 @@ def library(source: str, flags: tuple[str, ...] = (), link: tuple[str, ...] = ()
     target = cache_dir() / "native" / f"{src.stem}-{key[:16]}.so"
     if not target.exists():
         target.parent.mkdir(parents=True, exist_ok=True)
-        # compiled beside the target under a temporary name and renamed into place: a concurrent process or an
-        # interrupted compile never leaves a half-written library under the final name
-        fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
-        os.close(fd)
-        try:
-            done = subprocess.run([*cc, *all_flags, str(src), "-o", tmp, *link], capture_output=True, text=True)
+        # compiled beside the target under a temporary name and renamed into place (fileio.atomic_path): a concurrent
+        # process or an interrupted compile never leaves a half-written library under the final name, and what a
+        # killed compile left the next compile removes
+        with atomic_path(target) as tmp:
+            done = subprocess.run([*cc, *all_flags, str(src), "-o", str(tmp), *link], capture_output=True, text=True)
             if done.returncode != 0:
                 first = (done.stderr.strip().splitlines() or ["(no message)"])[0]
                 raise NativeUnavailable(f"compiling {str(src)!r} failed: {first}")
-            os.replace(tmp, target)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
     return ctypes.CDLL(str(target))
