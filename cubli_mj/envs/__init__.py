@@ -52,8 +52,9 @@ def register_envs() -> None:
 
 def load(robot: str, task: str = "balance", **kwargs):
     """The ``dm_env.Environment`` of ``robot``'s ``task`` (``"balance"``; the Kugle also ``"velocity"``; the
-    ``"cubli-contact"`` ``"jump-up"``), the same task as the Gymnasium id; ``kwargs`` as :class:`cubli_mj.envs.dm.DmEnv` takes them (``seed``, ``params``,
-    ``overrides``, ``estimator``, ``sensor_noise``, ``action``, ``duration_s``, ``randomize``, ``options``)."""
+    ``"cubli-contact"`` ``"jump-up"``), the same task as the Gymnasium id; ``kwargs`` as
+    :class:`cubli_mj.envs.dm.DmEnv` takes them (``seed``, ``params``, ``overrides``, ``estimator``,
+    ``sensor_noise``, ``action``, ``duration_s``, ``randomize``, ``options``)."""
     from cubli_mj.envs.dm import DmEnv
     from cubli_mj.params import ParamError
 

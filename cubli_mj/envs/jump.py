@@ -1,5 +1,6 @@
-"""The jump-up as an environment: ``cubli_mj/CubliJumpUp-v0`` (Gymnasium and dm_env), the Cubli on a floor lying on a face,
-to be brought up onto its vertex and balanced there with the motors and the wheel brakes (docs/cubli-contact.md).
+"""The jump-up as an environment: ``cubli_mj/CubliJumpUp-v0`` (Gymnasium and dm_env), the Cubli on a floor lying on
+a face, to be brought up onto its vertex and balanced there with the motors and the wheel brakes
+(docs/cubli-contact.md).
 
 Spaces. Observation: as every task's, the robot's ``qpos`` (10) then ``qvel`` (9) in the cubli-contact layout.
 Action: ``Box`` (6,): the three motor torques, normalised to [-1, 1] as in every task (``action="torque"``: N m),

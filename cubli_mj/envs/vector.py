@@ -161,7 +161,8 @@ class FleetVectorEnv(VectorEnv):
         if (m.nq, m.nv, m.nu, m.nbody, m.nsensordata) != (m0.nq, m0.nv, m0.nu, m0.nbody, m0.nsensordata):
             raise ParamError(f"parameters {params.overrides}: the model's layout changes; randomise parameters of "
                              "one model variant only")
-        if not (np.array_equal(m.actuator_gear, m0.actuator_gear) and np.array_equal(m.actuator_trnid, m0.actuator_trnid)):
+        if not (np.array_equal(m.actuator_gear, m0.actuator_gear)
+                and np.array_equal(m.actuator_trnid, m0.actuator_trnid)):
             raise ParamError(f"parameters {params.overrides}: they change the motors' gear or joints, which the fleet "
                              "reads the wheel rates through for every episode (use the single environment)")
         if m.opt.timestep != m0.opt.timestep or fleet.robot.passive_forces(params) is not None:
