@@ -98,16 +98,24 @@ class PivotForces:
         }
 
 
-def pivot_forces(model, t, qpos, qvel) -> PivotForces:
+def _rotate_all(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """R(q_k) v_k for every row (scalar-first unit quaternions): v + 2 w (u x v) + 2 u x (u x v)."""
+    w, u = q[:, :1], q[:, 1:]
+    uv = np.cross(u, v)
+    return v + 2.0 * (w * uv + np.cross(u, uv))
+
+
+def pivot_forces(model, t, qpos, qvel, com: tuple[float, np.ndarray] | None = None) -> PivotForces:
     """The pivot's force along a pivot-model trajectory (``t`` (N,), ``qpos`` (N, 7), ``qvel`` (N, 6)), the
     centre of mass acceleration by central differences of its velocity R (omega x r_c) (one-sided at the ends;
-    the error is O(dt^2): 1e-5 of the force at 1 ms, tests/test_cubli_pivot_force.py)."""
+    the error is O(dt^2): 1e-5 of the force at 1 ms, tests/test_cubli_pivot_force.py). ``com`` = (m_c, r_c) if
+    known (else :func:`com_in_body` of ``model``)."""
     t = np.asarray(t, dtype=float)
     q = np.asarray(qpos, dtype=float)[:, :4]
     omega = np.asarray(qvel, dtype=float)[:, :3]
-    m_c, r_c = com_in_body(model)
+    m_c, r_c = com_in_body(model) if com is None else com
     g = -float(model.opt.gravity[2])
-    v = np.array([quat.rotate(qk, np.cross(wk, r_c)) for qk, wk in zip(q, omega)])
+    v = _rotate_all(q, np.cross(omega, r_c))
     a = np.gradient(v, t, axis=0, edge_order=2) if len(t) > 2 else np.zeros_like(v)
     force = m_c * (a + np.array([0.0, 0.0, g]))
     # body axes' world z components: the third row of R(q)
