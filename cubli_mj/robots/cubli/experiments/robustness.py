@@ -76,9 +76,12 @@ def balance_metrics(tilt: np.ndarray, fell: np.ndarray, period: float) -> dict:
     return {"equilibrium_tilt_deg": end, "balances": balances, "settling_time_s": settling}
 
 
-def run_controller(controller: str, plants: list, directions: np.ndarray, params) -> tuple[dict, object]:
+def run_controller(controller: str, plants: list, directions: np.ndarray, params,
+                   record: tuple[str, ...] = ()) -> tuple[dict, object]:
     """The fleet of ``controller`` on ``plants`` from 10 deg turned by ``directions``, each run's noise from its
-    index; returns (:func:`balance_metrics` with the fleet's own, the fleet)."""
+    index; returns (:func:`balance_metrics` with the fleet's own, the fleet). ``record`` ("qpos", "qvel") adds
+    those trajectories at the control ticks (``trajectory_qpos``, ``trajectory_qvel``) and ``divergence_time_s``
+    (for the pivot-force report, ``cubli_contact/pivot_report.py``)."""
     from cubli_mj.fleet import Fleet
 
     fleet = Fleet("cubli", len(plants), controller=controller, params=params, plant_params=plants,
@@ -86,12 +89,15 @@ def run_controller(controller: str, plants: list, directions: np.ndarray, params
     qpos, qvel = fleet.initial_states(np.full(len(plants), START_TILT_DEG))
     for k, angle in enumerate(np.radians(directions)):
         qpos[k] = fleet.robot.turn_about_vertical(qpos[k], quat.from_axis_angle((0.0, 0.0, 1.0), float(angle)))
-    result = fleet.run(DURATION_S, states=(qpos, qvel), seeds=np.arange(len(plants)), record=("tilt",))
+    result = fleet.run(DURATION_S, states=(qpos, qvel), seeds=np.arange(len(plants)), record=("tilt", *record))
     metrics = balance_metrics(result.trajectory_tilt_deg, result.diverged,
                               fleet.steps_per_tick * fleet.model.opt.timestep)
     metrics.update(fell=result.diverged, max_tilt_deg=result.max_tilt_deg, final_tilt_deg=result.final_tilt_deg,
                    max_abs_torque_Nm=result.max_abs_torque_Nm, wall_time_s=result.wall_time_s,
                    max_abs_wheel_speed_rad_s=result.max_abs_wheel_speed_rad_s, states=(qpos, qvel))
+    if record:
+        metrics.update(trajectory_qpos=result.trajectory_qpos, trajectory_qvel=result.trajectory_qvel,
+                       divergence_time_s=result.divergence_time_s)
     return metrics, fleet
 
 
