@@ -145,3 +145,66 @@ def test_the_fast_precession_slips_on_the_contact_model_below_the_friction_it_ne
         qpos[2] = builder.rest_height(sim.model, qpos, qvel)
         slips[mu] = sim.run(3.0, state=(qpos, qvel)).summary["max_vertex_slip_m"]
     assert slips[0.8] > 1e-3 and slips[0.9] < 2e-5
+
+
+def test_every_cubli_experiment_is_in_the_pivot_force_report(monkeypatch):
+    """The report goes through every experiment of the cubli robot in the registry (the slow Monte Carlo one
+    included, on its fleets), and docs/cubli-contact.md's table has rows of each. Stubs stand in for the runs."""
+    from pathlib import Path
+
+    from cubli_mj import experiments as ex
+    from cubli_mj.robots.cubli_contact import pivot_report
+
+    registry = [name for name, e in ex.all_experiments().items() if e.robot == "cubli"]
+    assert pivot_report.MONTE_CARLO in registry and pivot_report.cubli_experiments() == registry
+    seen = []
+
+    class Stub:
+        def __init__(self, name):
+            self.name = name
+
+        def run(self):
+            seen.append(self.name)
+            return ex.Outcome([], {}, [], {})
+
+    monkeypatch.setattr(ex, "get_experiment", Stub)
+    monkeypatch.setattr(pivot_report, "monte_carlo_report", lambda mu, runs, progress: seen.append("mc") or [])
+    pivot_report.report(progress=None)
+    assert seen == ["mc" if name == pivot_report.MONTE_CARLO else name for name in registry]
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "cubli-contact.md").read_text()
+    table = doc.split("<!-- pivot-forces:begin -->")[1].split("<!-- pivot-forces:end -->")[0]
+    in_table = {line.split("|")[1].strip() for line in table.splitlines()[2:] if line.startswith("|")}
+    assert set(registry) <= in_table, f"not in the table: {set(registry) - in_table}"
+
+
+def test_the_monte_carlo_rows_come_from_its_fleets(monkeypatch):
+    """Two of the Monte Carlo experiment's draws under one controller, shortened to 0.3 s: one row, one report per
+    run (the normal force near each plant's own weight, 7.5-9.2 N), the counts adding up to the runs."""
+    from cubli_mj.robots.cubli.experiments import robustness
+    from cubli_mj.robots.cubli_contact import pivot_report
+
+    monkeypatch.setattr(robustness, "CONTROLLERS", ("nonlinear",))
+    monkeypatch.setattr(robustness, "DURATION_S", 0.3)
+    (row,) = pivot_report.monte_carlo_report(runs=2, progress=None)
+    c = row.counts()
+    assert c["runs"] == 2 and c["holds"] == 2 and c["fell"] == 0
+    assert all(7.0 < r.verdict["min_normal_force_N"] < r.verdict["max_normal_force_N"] < 9.5 for r in row.reports)
+    assert row.reports[0].verdict != row.reports[1].verdict  # two plants, two starts
+    assert len(row.cells()) == 7 and "nonlinear, 2 runs" in pivot_report.format_report([row])
+
+
+def test_mirante_452_with_the_limits_lifted_is_thrown_off_the_floor():
+    """The run the report says slips at the first step (|F_t|/F_n = 5.4), on the contact model: the pivot model's
+    reaction pulls at the second tick (its torque flips from -23.8 to +5.4 N m), so no friction holds it: at
+    mu = 0.8 the vertex slides over 0.1 mm in 2 ms and at mu = 6 (above the 5.4 needed) the cube is thrown over
+    as well, within 20 ms; the pivot model balances."""
+    from cubli_mj.robots.cubli_contact import pivot_report
+
+    r = pivot_report.mirante_452_on_the_floor(((0.8, (), "shipped"), (6.0, (), "shipped")))
+    assert not r["pivot"]["diverged"] and r["pivot"]["final_tilt_deg"] < 0.2
+    assert r["pivot"]["reaction_first_samples_N"][0][2] > 0 > r["pivot"]["reaction_first_samples_N"][1][2]
+    low, high = r["floors"]
+    assert low["slide_at_2ms_m"] > 1e-4
+    for f in (low, high):
+        assert f["diverged"] and not f["balances"] and f["duration_s"] < 0.02 and f["final_tilt_deg"] > 90
+        assert f["max_slide_on_vertex_m"] > 0.01
