@@ -136,7 +136,6 @@ def fleet_run(robot: str, params, controller_name: str, n: int, duration: float,
         "controlled_s": controlled, "bare_batch_s": bare,
         "controlled_cpu_s": result.cpu_time_s, "bare_batch_cpu_s": bare_cpu, "bare_zero_torque_s": bare_zero,
         "bare_tick_by_tick_s": bare_ticked, "law_and_bookkeeping_s": result.python_time_s,
-        "lanes": len(fleet._lanes),
         "one_thread_s": one_thread,
         "us_per_run_step": {"controlled": controlled / run_steps * 1e6, "bare": bare / run_steps * 1e6},
         "overhead_ratio": controlled / bare, "cpu_overhead_ratio": result.cpu_time_s / bare_cpu,
@@ -157,8 +156,8 @@ def format_fleet_report(r: dict) -> str:
         f"  bare batched mj_step      {r['bare_batch_s']:.2f} s  ({u['bare']:.2f} us per run-step; the same torques "
         f"replayed; with zero torque {r['bare_zero_torque_s']:.2f} s)",
         f"  the same, tick by tick    {r['bare_tick_by_tick_s']:.2f} s  (one Batch.step per tick, nothing between)",
-        f"  the fleet's Python        {r['law_and_bookkeeping_s']:.2f} s  (law, limits, metrics: the wall time MuJoCo's "
-        f"threads did not step; {r['lanes']} lane{'s' if r['lanes'] > 1 else ''}, see cubli_mj/fleet.py)",
+        f"  the fleet's Python        {r['law_and_bookkeeping_s']:.2f} s  (law, limits, metrics between the steps, "
+        f"while MuJoCo's threads wait)",
         f"  overhead ratio            {r['overhead_ratio']:.3f}x  (target <= {TARGET_FLEET_OVERHEAD})",
         f"  in CPU time               {r['controlled_cpu_s']:.2f} s against {r['bare_batch_cpu_s']:.2f} s: "
         f"{r['cpu_overhead_ratio']:.3f}x  (every thread's; what the runs cost the machine under any load)",

@@ -8,12 +8,6 @@ limits, and the torques are written back into the batch's ``ctrl`` rows. That is
 callback (``cubli_mj.simulation``) turned inside out: the same law at the same ticks with the same zero-order
 hold and limits, so K runs of the fleet reproduce K runs of :meth:`cubli_mj.Sim.run` (tests/test_fleet.py).
 
-Lanes. While the law runs in Python, MuJoCo's threads would wait. A fleet of at least ``2 * lane_min_runs`` runs on
-two or more threads is therefore split into two lanes (halves) that take turns: the batch steps one lane's runs
-while the law, limits and metrics of the other run on the caller's thread (one stepping thread makes the batch's
-calls, one after the other). Each run sees the same states, ticks and torques as in one lane, so the numbers are
-the same bits (tested); only the wall time changes.
-
 Two differences from the single path, both stated where they matter:
 
 * forces the callback writes at every RK4 stage because MJCF cannot express them (the Cubli's pivot friction
@@ -28,7 +22,6 @@ runs through :class:`OnePerRun`, one instance per run called in a Python loop (s
 
 from __future__ import annotations
 
-import copy
 import math
 from contextlib import nullcontext
 from dataclasses import dataclass
@@ -223,10 +216,9 @@ class FleetResult:
     diverged run: where it stopped). With ``record`` (True, or some of "qpos", "qvel", "ctrl", "tilt"),
     ``trajectory_qpos`` (N, ticks + 1, nq), ``trajectory_qvel``, ``trajectory_ctrl`` (N, ticks, nu: the torques
     applied over each tick; zero after a run stopped) and ``trajectory_tilt_deg`` (N, ticks + 1). ``wall_time_s``
-    is the run's, ``stepping_time_s`` the time spent in MuJoCo's ``Batch.step`` calls, ``python_time_s`` the part
-    of the wall time the fleet's Python did not wait for them (the laws, limits and metrics; with two lanes much of
-    them runs while the other lane steps), ``cpu_time_s`` the CPU time of the process over the run (every
-    thread's: what the run cost the machine, whatever else is running).
+    is the run's, ``stepping_time_s`` the part of it inside MuJoCo's ``Batch.step`` calls, ``python_time_s`` the
+    rest (the laws, limits and metrics, while MuJoCo's threads wait), ``cpu_time_s`` the CPU
+    time of the process over the run (every thread's: what the run cost the machine, whatever else is running).
     """
 
     t_end: float
@@ -274,16 +266,6 @@ def wheel_speed_of(model) -> Callable | None:
     return lambda qvel: gear * qvel[:, dofs]
 
 
-class _Lane:
-    """The runs ``lo <= r < hi`` of a fleet's run under their law: those still running, the time of their tick,
-    the steps under way (a future) and whether they are all done."""
-
-    def __init__(self, lo: int, hi: int, law):
-        self.lo, self.hi, self.law = lo, hi, law
-        self.runs = self.active = np.arange(lo, hi)
-        self.t, self.stepping, self.done = 0.0, None, False
-
-
 class Fleet:
     """``n`` runs of a robot under one controller, stepped together (see the module docstring).
 
@@ -323,7 +305,6 @@ class Fleet:
                                  "complementary has); run it on the single path (cubli_mj.make)")
         spec_controller = self.sim.controller
         name = self.sim.controller_name
-        laws = None  # one elementwise law per run, when their parameters differ
         if controller_params is not None:
             if make_controller is not None or not (isinstance(controller, str) or controller is None):
                 raise ParamError("controller_params: give the controller by name (each run's is built from its "
@@ -364,33 +345,12 @@ class Fleet:
         # over every run touches the small state rows instead of a whole MjData per run. Both give the same bits
         # (the state row is MuJoCo's whole integration state); the shared MjData keeps the caches warm.
         self.batch = mujoco.batch.Batch(self.model, n, nthread, self.stage != mujoco.mjtStage.mjSTAGE_NONE)
-        self._lanes = self._split_into_lanes(laws)
         self._varied = False
         if plant_params is not None:
             self._set_plants(plant_params)
         self.steps_per_tick = round(1.0 / (self.params.controller.rate_hz * self.model.opt.timestep))
 
     _run_limits = None
-    #: the fewest runs a lane may have: a fleet of at least twice as many runs (without an estimator) goes in two
-    #: lanes, one stepping while the law of the other is evaluated, so that MuJoCo's threads do not wait for Python
-    lane_min_runs = 64
-
-    def _split_into_lanes(self, per_run_laws: list | None) -> list[tuple[int, int, object]]:
-        """The fleet's lanes, (lo, hi, law) each: the runs lo <= r < hi under their law. One lane for a small fleet,
-        on one of MuJoCo's threads (the lanes would make the Python a second busy thread) or with an estimator (its
-        sensors are read from the batch's outputs, refreshed by each call); otherwise two
-        halves, each with its own instance of an elementwise law (a law may keep a state per run): a copy of it, or
-        the per-run laws of its half stacked. Every run computes the same numbers in either arrangement."""
-        n = self.n
-        if self.estimating or n < 2 * self.lane_min_runs or self.batch.nthread < 2:
-            return [(0, n, self.law)]
-        bounds = [(0, n // 2), (n // 2, n)]
-        if not isinstance(self.law, Elementwise):
-            return [(lo, hi, self.law) for lo, hi in bounds]  # one instance per run already
-        if per_run_laws is not None:
-            return [(lo, hi, Elementwise(stack(per_run_laws[lo:hi], f"controller {self.law.name}")))
-                    for lo, hi in bounds]
-        return [(0, n // 2, self.law), (n // 2, n, Elementwise(copy.deepcopy(self.law.controller)))]
 
     def _set_plants(self, plant_params: Sequence[Params]) -> None:
         """Run i on the MuJoCo model built from ``plant_params[i]`` behind that plant's motor limits (compiled once
@@ -493,6 +453,8 @@ class Fleet:
             return wheel_speed(v) if wheel_speed is not None else speeds[runs]
         qfrc = b.bind("qfrc_applied") if self.passive is not None else None
         xfrc = b.bind("xfrc_applied") if shocks is not None and shocks.pushes else None
+        self.law.reset(n)
+
         tilt0 = self._tilts_deg(qpos)
         band = np.maximum(0.02 * np.abs(tilt0), 0.1)
         max_tilt, last_outside = tilt0.copy(), np.where(tilt0 > band, 0, -1)
@@ -508,132 +470,84 @@ class Fleet:
         traj_v = np.empty((n, ticks + 1, m.nv)) if "qvel" in kept else None
         traj_u = np.zeros((n, ticks, m.nu)) if "ctrl" in kept else None
         traj_tilt = np.empty((n, ticks + 1)) if "tilt" in kept else None
-        everyone = np.arange(n)
-        lanes = [_Lane(lo, hi, law) for lo, hi, law in self._lanes]
-        for law in {id(lane.law): lane.law for lane in lanes}.values():
-            law.reset(n)
-
-        def step(ids, t: float) -> float:
-            """One tick's physics steps of the runs ``ids`` (None: all), the seconds they took."""
-            stepping_from = time.perf_counter()
-            if xfrc is None or (per_tick > 1 and not shocks.push_edge_within(t, t + period)):
-                if xfrc is not None:
-                    shocks.apply_pushes(clock, xfrc)
-                b.step(ids, nstep=per_tick, stage=stage)
-            else:  # a push begins or ends in this tick: set the pushes at every physics step
-                for _ in range(per_tick):
-                    shocks.apply_pushes(clock, xfrc)
-                    b.step(ids, nstep=1, stage=stage)
-            return time.perf_counter() - stepping_from
-
-        def advance(lane: _Lane, k: int):
-            """Tick ``k`` of a lane's runs, up to their next steps: the metrics of the state the last steps reached,
-            the stops, the law, the limits and the torques written back. Returns the runs to step (None: every
-            run of the fleet) or marks the lane done."""
-            active = lane.active
-            rows = slice(lane.lo, lane.hi) if len(active) == lane.hi - lane.lo else active  # a view while all run
-            if k > 0:  # the wheel speeds the last steps reached
-                max_speed[rows] = np.maximum(max_speed[rows], np.abs(speed_of(rows, qvel[rows])).max(axis=1))
-            q, v = qpos[rows], qvel[rows]
-            if traj_q is not None:
-                traj_q[rows, k] = q
-            if traj_v is not None:
-                traj_v[rows, k] = v
-            tilt = self._tilts_deg(q)
-            if traj_tilt is not None:
-                traj_tilt[rows, k] = tilt
-            final_tilt[rows] = tilt  # (rows: a slice while all the lane's runs go on, cheaper than active)
-            max_tilt[rows] = np.maximum(max_tilt[rows], tilt)
-            last_outside[rows] = np.where(tilt > band[rows], k, last_outside[rows])
-            finite = np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)
-            fell = ~finite | (tilt > limit)
-            if fell.any():
-                stopped = active[fell]
-                diverged[stopped], t_div[stopped] = True, k * period
-                reason[stopped] = np.where(finite[fell], f"tilt exceeded the divergence limit ({limit:g} deg)",
-                                           "non-finite state")
-                for r in stopped:  # a stopped run's rows repeat where it stopped
-                    if traj_q is not None:
-                        traj_q[r, k:] = qpos[r]
-                    if traj_v is not None:
-                        traj_v[r, k:] = qvel[r]
-                    if traj_tilt is not None:
-                        traj_tilt[r, k:] = final_tilt[r]
-                active = lane.active = active[~fell]
-                rows = active
-                q, v = qpos[rows], qvel[rows]
-            if k == ticks or len(active) == 0:
-                lane.done = True
-                return None
-            all_running = len(active) == lane.hi - lane.lo
-            lane.t = t = float(clock[active[0]])  # MuJoCo's accumulated time, as the single path's d.time
-            seen_q, seen_v = q, v
-            if estimation is not None:  # what the controller acts on: the estimate, not the true state
-                seen_q, seen_v = estimation.estimate(t, b, active, commanded[active])
-            if lane.law.every_run:  # the law sees every run of the lane, those that stopped too
-                own = slice(lane.lo, lane.hi)
-                if estimation is not None:
-                    every_q, every_v = qpos[own].copy(), qvel[own].copy()
-                    every_q[active - lane.lo], every_v[active - lane.lo] = seen_q, seen_v
-                    tau = lane.law(t, every_q, every_v, everyone[own])
-                else:
-                    tau = lane.law(t, qpos[own], qvel[own], everyone[own])
-                tau = tau if all_running else tau[active - lane.lo]
-            else:
-                tau = lane.law(t, seen_q, seen_v, active)
-            if estimation is not None:  # what firmware knows it commanded: the request within the torque limit
-                most = self.limits.torque_limit if self._run_limits is None else \
-                    self._run_limits.torque_limit[active]
-                commanded[active] = np.clip(tau, -most, most)
-            if shocks is not None:
-                shocks.add_motor_offsets(t, tau, active)
-            tau = limit_torques(self.limits if self._run_limits is None else self._run_limits.of(rows), tau,
-                                speed_of(rows, v))
-            ctrl[rows] = tau
-            if traj_u is not None:
-                traj_u[rows, k] = tau
-            max_tau[rows] = np.maximum(max_tau[rows], np.abs(tau).max(axis=1))
-            if qfrc is not None:  # held over the tick (the single path evaluates them at every RK4 stage)
-                f = np.zeros((len(active), m.nv))
-                self.passive(q.T, v.T, f.T)
-                qfrc[rows] = f
-            if not all_running:
-                return active
-            return None if len(lanes) == 1 else lane.runs
-
-        wall0, cpu0 = time.perf_counter(), time.process_time()
-        stepping = waiting = 0.0
+        active = everyone = np.arange(n)
+        wall0, cpu0, stepping = time.perf_counter(), time.process_time(), 0.0
         with np.errstate(invalid="ignore", over="ignore"), \
                 control_callback(self.native_constraint) if self.native_constraint is not None else nullcontext():
             # (errstate: the frozen rows of runs that blew up)
-            if len(lanes) == 1:
-                lane = lanes[0]
-                for k in range(ticks + 1):
-                    ids = advance(lane, k)
-                    if lane.done:
-                        break
-                    stepping += step(ids, lane.t)
-                waiting = stepping
-            else:
-                # Two lanes, one stepping on MuJoCo's threads while the law of the other runs in Python: each call
-                # of the batch still steps one lane at a time (the stepping thread makes them one after the other)
-                from concurrent.futures import ThreadPoolExecutor
-
-                with ThreadPoolExecutor(1, thread_name_prefix="fleet-stepping") as stepper:
-                    for k in range(ticks + 1):
-                        for lane in lanes:
-                            if lane.done:
-                                continue
-                            if lane.stepping is not None:
-                                waiting_from = time.perf_counter()
-                                stepping += lane.stepping.result()
-                                waiting += time.perf_counter() - waiting_from
-                                lane.stepping = None
-                            ids = advance(lane, k)
-                            if not lane.done:
-                                lane.stepping = stepper.submit(step, ids, lane.t)
-                        if all(lane.done for lane in lanes):
-                            break
+            for k in range(ticks + 1):
+                rows = slice(None) if len(active) == n else active  # a view, not a copy, while all run
+                q, v = qpos[rows], qvel[rows]
+                if traj_q is not None:
+                    traj_q[rows, k] = q
+                if traj_v is not None:
+                    traj_v[rows, k] = v
+                tilt = self._tilts_deg(q)
+                if traj_tilt is not None:
+                    traj_tilt[rows, k] = tilt
+                final_tilt[rows] = tilt  # (rows: a slice while every run goes on, cheaper than active)
+                max_tilt[rows] = np.maximum(max_tilt[rows], tilt)
+                last_outside[rows] = np.where(tilt > band[rows], k, last_outside[rows])
+                finite = np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)
+                fell = ~finite | (tilt > limit)
+                if fell.any():
+                    stopped = active[fell]
+                    diverged[stopped], t_div[stopped] = True, k * period
+                    reason[stopped] = np.where(finite[fell], f"tilt exceeded the divergence limit ({limit:g} deg)",
+                                               "non-finite state")
+                    for r in stopped:  # a stopped run's rows repeat where it stopped
+                        if traj_q is not None:
+                            traj_q[r, k:] = qpos[r]
+                        if traj_v is not None:
+                            traj_v[r, k:] = qvel[r]
+                        if traj_tilt is not None:
+                            traj_tilt[r, k:] = final_tilt[r]
+                    active = active[~fell]
+                    rows = active
+                    q, v = qpos[rows], qvel[rows]
+                if k == ticks or len(active) == 0:
+                    break
+                t = float(clock[active[0]])  # MuJoCo's accumulated time, as the single path's d.time (not k * period)
+                seen_q, seen_v = q, v
+                if estimation is not None:  # what the controller acts on: the estimate, not the true state
+                    seen_q, seen_v = estimation.estimate(t, b, active, commanded[active])
+                if self.law.every_run:
+                    if estimation is not None:
+                        every_q, every_v = qpos.copy(), qvel.copy()
+                        every_q[active], every_v[active] = seen_q, seen_v
+                        tau = self.law(t, every_q, every_v, everyone)[rows]
+                    else:
+                        tau = self.law(t, qpos, qvel, everyone)[rows]
+                else:
+                    tau = self.law(t, seen_q, seen_v, active)
+                if estimation is not None:  # what firmware knows it commanded: the request within the torque limit
+                    most = self.limits.torque_limit if self._run_limits is None else \
+                        self._run_limits.torque_limit[active]
+                    commanded[active] = np.clip(tau, -most, most)
+                if shocks is not None:
+                    shocks.add_motor_offsets(t, tau, active)
+                tau = limit_torques(self.limits if self._run_limits is None else self._run_limits.of(rows), tau,
+                                    speed_of(rows, v))
+                ctrl[rows] = tau
+                if traj_u is not None:
+                    traj_u[rows, k] = tau
+                max_tau[rows] = np.maximum(max_tau[rows], np.abs(tau).max(axis=1))
+                if qfrc is not None:  # held over the tick (the single path evaluates them at every RK4 stage)
+                    f = np.zeros((len(active), m.nv))
+                    self.passive(q.T, v.T, f.T)
+                    qfrc[rows] = f
+                ids = None if len(active) == n else active
+                stepping_from = time.perf_counter()
+                if xfrc is None or (per_tick > 1 and not shocks.push_edge_within(t, t + period)):
+                    if xfrc is not None:
+                        shocks.apply_pushes(clock, xfrc)
+                    b.step(ids, nstep=per_tick, stage=stage)
+                else:  # a push begins or ends in this tick: set the pushes at every physics step
+                    for _ in range(per_tick):
+                        shocks.apply_pushes(clock, xfrc)
+                        b.step(ids, nstep=1, stage=stage)
+                stepping += time.perf_counter() - stepping_from
+                max_speed[rows] = np.maximum(max_speed[rows], np.abs(speed_of(rows, qvel[rows])).max(axis=1))
         wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
         self._warned(diverged, reason)
         settle = np.where(last_outside < 0, 0.0, (last_outside + 1) * period)
@@ -643,7 +557,7 @@ class Fleet:
             settling_band_deg=band, settling_time_s=settle, diverged=diverged, divergence_time_s=t_div,
             divergence_reason=reason, max_abs_torque_Nm=max_tau, max_abs_wheel_speed_rad_s=max_speed,
             final_wheel_speed_rad_s=np.array(speed_of(everyone, qvel)), qpos=qpos.copy(), qvel=qvel.copy(),
-            wall_time_s=wall, stepping_time_s=stepping, python_time_s=wall - waiting, cpu_time_s=cpu,
+            wall_time_s=wall, stepping_time_s=stepping, python_time_s=wall - stepping, cpu_time_s=cpu,
             trajectory_qpos=traj_q, trajectory_qvel=traj_v, trajectory_ctrl=traj_u,
             trajectory_tilt_deg=traj_tilt)
 
