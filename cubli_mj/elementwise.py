@@ -46,7 +46,8 @@ def _libm():
     except ccompile.NativeUnavailable:
         return None
     for name in ("sin", "cos", "asin", "acos"):
-        getattr(lib, f"each_{name}").argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long]
+        each = getattr(lib, f"each_{name}")
+        each.argtypes, each.restype = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long], ctypes.c_long
     lib.each_atan2.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long]
     return lib
 
@@ -66,8 +67,7 @@ def _each(f, x):
         return np.array(out, float).reshape(np.shape(x))
     x = np.ascontiguousarray(x, dtype=float)
     y = np.empty_like(x)
-    getattr(lib, f"each_{f.__name__}")(x.ctypes.data, y.ctypes.data, x.size)
-    if np.isnan(y).any() and (np.isnan(y) & np.isfinite(x)).any():
+    if getattr(lib, f"each_{f.__name__}")(x.ctypes.data, y.ctypes.data, x.size):  # finite values outside the domain
         raise ValueError(f"math domain error ({f.__name__} of a value outside its domain)")
     return y
 

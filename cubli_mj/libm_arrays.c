@@ -3,14 +3,20 @@
  * A single run's law calls Python's math.sin etc., which call these same libm functions one value at a time; a
  * fleet's law calls them here on every run's value in one loop, so both give the same bits (numpy's own sin and
  * arcsin differ from libm's in the last bit). Compiled without -ffast-math so that the compiler keeps the calls
- * to libm instead of a vectorised approximation. A domain error (asin of 2) gives NaN, as C does; the Python side
- * turns it into the ValueError the math module raises.
+ * to libm instead of a vectorised approximation. Each returns how many finite values were outside the function's
+ * domain (asin of 2: NaN, as C gives it), so that the Python side can raise the ValueError the math module raises
+ * without a second pass over the results.
  */
 #include <math.h>
 
 #define EACH(name, f)                                               \
-  void each_##name(const double* x, double* y, long n) {           \
-    for (long i = 0; i < n; i++) y[i] = f(x[i]);                    \
+  long each_##name(const double* x, double* y, long n) {           \
+    long outside = 0;                                               \
+    for (long i = 0; i < n; i++) {                                  \
+      y[i] = f(x[i]);                                               \
+      outside += isnan(y[i]) && isfinite(x[i]);                     \
+    }                                                               \
+    return outside;                                                 \
   }
 
 EACH(sin, sin)
