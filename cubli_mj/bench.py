@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import platform
 import time
+from contextlib import nullcontext
 
 import mujoco
 
@@ -93,6 +94,7 @@ def fleet_run(robot: str, params, controller_name: str, n: int, duration: float,
     import numpy as np
 
     from cubli_mj.fleet import Fleet
+    from cubli_mj.simulation import control_callback
 
     fleet = Fleet(robot, n, controller=controller_name, params=params, nthread=threads)
     states = fleet.initial_states()
@@ -113,19 +115,23 @@ def fleet_run(robot: str, params, controller_name: str, n: int, duration: float,
         bare_batch.rollout(steps, control=control, record=())
         return time.perf_counter() - t0, time.process_time() - c0
 
-    bare, bare_cpu = bare_run(applied)
-    # the same torques written tick by tick, one Batch.step per tick with nothing in between: what the fleet's
-    # ticks cost MuJoCo without the Python between them
-    bare_batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
-    bare_batch.bind("qpos")[:], bare_batch.bind("qvel")[:] = states
-    ctrl = bare_batch.bind("ctrl")
-    t0 = time.perf_counter()
-    for k in range(0, steps, fleet.steps_per_tick):
-        ctrl[:] = applied[:, k]
-        bare_batch.step(nstep=fleet.steps_per_tick)
-    bare_ticked = time.perf_counter() - t0
-    del applied
-    bare_zero, _ = bare_run(None)
+    # the model's own physics in every bare run too: a constraint it needs at every dynamics evaluation (the exact
+    # Kugle's omniwheels) is its native control callback, as in the fleet; without it the wheels would slip freely
+    physics = control_callback(fleet.native_constraint) if fleet.native_constraint is not None else nullcontext()
+    with physics:
+        bare, bare_cpu = bare_run(applied)
+        # the same torques written tick by tick, one Batch.step per tick with nothing in between: what the fleet's
+        # ticks cost MuJoCo without the Python between them
+        bare_batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+        bare_batch.bind("qpos")[:], bare_batch.bind("qvel")[:] = states
+        ctrl = bare_batch.bind("ctrl")
+        t0 = time.perf_counter()
+        for k in range(0, steps, fleet.steps_per_tick):
+            ctrl[:] = applied[:, k]
+            bare_batch.step(nstep=fleet.steps_per_tick)
+        bare_ticked = time.perf_counter() - t0
+        del applied
+        bare_zero, _ = bare_run(None)
     one_thread = Fleet(robot, n, controller=controller_name, params=params, nthread=1).run(
         duration, states=states).wall_time_s if threads != 1 else controlled
     run_steps = n * steps
