@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cubli_mj.mjcf_util import mjcf
+from cubli_mj.mjcf_util import mjcf, scene_root
 from cubli_mj.params import Params
 from cubli_mj.robots.cubli.conventions import q_upright
 from cubli_mj.robots.cubli.plant import CubliPlant, physical_wheel_transverse, structure_inertia_cm
@@ -55,16 +55,7 @@ def build_mjcf(params: Params, friction: bool | None = None, coulomb: bool = Tru
     plant = CubliPlant.from_params(params, friction=friction)
     sim, motor = params.simulation, params.motor
     l = plant.l
-    root = mjcf.RootElement(model="cubli")
-    root.compiler.angle = "radian"
-    root.compiler.inertiafromgeom = "false"
-    root.option.timestep = sim.timestep
-    root.option.integrator = sim.integrator
-    root.option.gravity = [0.0, 0.0, -plant.g]
-    root.visual.headlight.ambient = [0.4, 0.4, 0.4]
-    root.asset.add("texture", name="grid", type="2d", builtin="checker", width=256, height=256,
-                   rgb1=[0.85, 0.85, 0.85], rgb2=[0.75, 0.75, 0.75])
-    root.asset.add("material", name="floor", texture="grid", texrepeat=[8, 8])
+    root = scene_root("cubli", sim.timestep, sim.integrator, plant.g, floor_tiles=8)
     root.worldbody.add("light", name="sun", pos=[0.3, -0.3, 1.0], dir=[-0.3, 0.3, -1.0])
     root.worldbody.add("geom", name="floor", type="plane", size=[0.6, 0.6, 0.01], material="floor",
                        contype=0, conaffinity=0)

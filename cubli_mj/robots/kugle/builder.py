@@ -61,6 +61,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from cubli_mj import mjcf_util
 from cubli_mj import quaternion as quat
 from cubli_mj.mjcf_util import mjcf
 from cubli_mj.params import Params
@@ -106,17 +107,7 @@ def _check_supported(plant: KuglePlant, source) -> None:
 def scene_root(name: str, sim, plant: KuglePlant) -> mjcf.RootElement:
     """What every Kugle MJCF starts with: radians, explicit inertials, the [simulation] step and integrator, the
     thesis's gravity, the light and the floor's checker material."""
-    root = mjcf.RootElement(model=name)
-    root.compiler.angle = "radian"
-    root.compiler.inertiafromgeom = "false"
-    root.option.timestep = sim.timestep
-    root.option.integrator = sim.integrator
-    root.option.gravity = [0.0, 0.0, -plant.g]
-    root.visual.headlight.ambient = [0.4, 0.4, 0.4]
-    root.asset.add("texture", name="grid", type="2d", builtin="checker", width=256, height=256,
-                   rgb1=[0.85, 0.85, 0.85], rgb2=[0.75, 0.75, 0.75])
-    root.asset.add("material", name="floor", texture="grid", texrepeat=[16, 16])
-    return root
+    return mjcf_util.scene_root(name, sim.timestep, sim.integrator, plant.g, floor_tiles=16)
 
 
 def build_mjcf(params: Params) -> mjcf.RootElement:

@@ -102,7 +102,7 @@ import numpy as np
 
 from cubli_mj import quaternion as quat
 from cubli_mj.elementwise import acos, clip, sqrt
-from cubli_mj.mjcf_util import mjcf
+from cubli_mj.mjcf_util import mjcf, scene_root
 from cubli_mj.params import Params
 from cubli_mj.robots.kugle import builder, exact
 from cubli_mj.robots.kugle.analytic import pure_product
@@ -212,21 +212,12 @@ def build_rollers_mjcf(params: Params, n_rollers: int = N_ROLLERS, roller_radius
     r_k, r_w = plant.r_k, plant.r_w
     parts = wheel_parts(plant, with_rotors, n_rollers, roller_radius)
 
-    root = mjcf.RootElement(model=f"kugle_{VARIANT}")
-    root.compiler.angle = "radian"
-    root.compiler.inertiafromgeom = "false"
-    root.option.timestep = timestep
-    root.option.integrator = integrator
-    root.option.gravity = [0.0, 0.0, -plant.g]
+    root = scene_root(f"kugle_{VARIANT}", timestep, integrator, plant.g, floor_tiles=16)
     root.option.cone = "elliptic"
     if noslip:
         root.option.noslip_iterations = NOSLIP_ITERATIONS
         root.option.noslip_tolerance = NOSLIP_TOLERANCE
     root.size.memory = "64M"
-    root.visual.headlight.ambient = [0.4, 0.4, 0.4]
-    root.asset.add("texture", name="grid", type="2d", builtin="checker", width=256, height=256,
-                   rgb1=[0.85, 0.85, 0.85], rgb2=[0.75, 0.75, 0.75])
-    root.asset.add("material", name="floor", texture="grid", texrepeat=[16, 16])
     root.worldbody.add("light", name="sun", pos=[0.5, -0.5, 2.0], dir=[-0.25, 0.25, -1.0])
 
     floor_contact = dict(condim=builder.CONTACT_CONDIM,

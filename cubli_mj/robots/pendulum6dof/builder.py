@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cubli_mj.mjcf_util import mjcf
+from cubli_mj.mjcf_util import mjcf, scene_root
 from cubli_mj.params import Params
 from cubli_mj.robots.pendulum6dof.plant import structure_properties
 
@@ -73,16 +73,8 @@ def build_mjcf(params: Params) -> mjcf.RootElement:
     P = wheel_position(params)
     rod = geo.rod_radius
 
-    root = mjcf.RootElement(model="pendulum6dof")
-    root.compiler.angle = "radian"
-    root.compiler.inertiafromgeom = "false"
-    root.option.timestep = sim.timestep
-    root.option.integrator = sim.integrator
-    root.option.gravity = [0.0, 0.0, -params.environment.gravity]  # g, footnote 3
-    root.visual.headlight.ambient = [0.4, 0.4, 0.4]
-    root.asset.add("texture", name="grid", type="2d", builtin="checker", width=256, height=256,
-                   rgb1=[0.85, 0.85, 0.85], rgb2=[0.75, 0.75, 0.75])
-    root.asset.add("material", name="floor", texture="grid", texrepeat=[8, 8])
+    root = scene_root("pendulum6dof", sim.timestep, sim.integrator, params.environment.gravity,  # g, footnote 3
+                      floor_tiles=8)
     root.worldbody.add("light", name="sun", pos=[0.5, -0.5, 1.5], dir=[-0.3, 0.3, -1.0])
     root.worldbody.add("geom", name="floor", type="plane", size=[0.8, 0.8, 0.01], material="floor",
                        contype=0, conaffinity=0)
