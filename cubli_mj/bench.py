@@ -106,11 +106,15 @@ def fleet_run(robot: str, params, controller_name: str, n: int, duration: float,
     applied[:, :ticked] = np.repeat(result.trajectory_ctrl, fleet.steps_per_tick, axis=1)
     bare_batch = mujoco.batch.Batch(fleet.model, n, threads, fleet.batch.persistent)  # as the fleet's
 
-    def bare_run(control) -> tuple[float, float]:
-        """(wall, CPU) seconds of one rollout of the n runs."""
+    def start() -> None:
+        """Every run back at the fleet's start, with zero torque."""
         bare_batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
         bare_batch.bind("qpos")[:], bare_batch.bind("qvel")[:] = states
         bare_batch.bind("ctrl")[:] = 0.0
+
+    def bare_run(control) -> tuple[float, float]:
+        """(wall, CPU) seconds of one rollout of the n runs."""
+        start()
         t0, c0 = time.perf_counter(), time.process_time()
         bare_batch.rollout(steps, control=control, record=())
         return time.perf_counter() - t0, time.process_time() - c0
@@ -122,8 +126,7 @@ def fleet_run(robot: str, params, controller_name: str, n: int, duration: float,
         bare, bare_cpu = bare_run(applied)
         # the same torques written tick by tick, one Batch.step per tick with nothing in between: what the fleet's
         # ticks cost MuJoCo without the Python between them
-        bare_batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
-        bare_batch.bind("qpos")[:], bare_batch.bind("qvel")[:] = states
+        start()
         ctrl = bare_batch.bind("ctrl")
         t0 = time.perf_counter()
         for k in range(0, steps, fleet.steps_per_tick):

@@ -216,9 +216,9 @@ class FleetResult:
     diverged run: where it stopped). With ``record`` (True, or some of "qpos", "qvel", "ctrl", "tilt"),
     ``trajectory_qpos`` (N, ticks + 1, nq), ``trajectory_qvel``, ``trajectory_ctrl`` (N, ticks, nu: the torques
     applied over each tick; zero after a run stopped) and ``trajectory_tilt_deg`` (N, ticks + 1). ``wall_time_s``
-    is the run's, ``stepping_time_s`` the part of it inside MuJoCo's ``Batch.step`` calls, ``python_time_s`` the
-    rest (the laws, limits and metrics, while MuJoCo's threads wait), ``cpu_time_s`` the CPU
-    time of the process over the run (every thread's: what the run cost the machine, whatever else is running).
+    is the run's, ``stepping_time_s`` the part of it inside MuJoCo's ``Batch.step`` calls (``python_time_s`` the
+    rest: the laws, limits and metrics, while MuJoCo's threads wait), ``cpu_time_s`` the CPU time of the process
+    over the run (every thread's: what the run cost the machine, whatever else is running).
     """
 
     t_end: float
@@ -237,12 +237,15 @@ class FleetResult:
     qvel: np.ndarray
     wall_time_s: float
     stepping_time_s: float = math.nan
-    python_time_s: float = math.nan
     cpu_time_s: float = math.nan
     trajectory_qpos: np.ndarray | None = None
     trajectory_qvel: np.ndarray | None = None
     trajectory_ctrl: np.ndarray | None = None
     trajectory_tilt_deg: np.ndarray | None = None
+
+    @property
+    def python_time_s(self) -> float:
+        return self.wall_time_s - self.stepping_time_s
 
     @property
     def recovered(self) -> np.ndarray:
@@ -557,7 +560,7 @@ class Fleet:
             settling_band_deg=band, settling_time_s=settle, diverged=diverged, divergence_time_s=t_div,
             divergence_reason=reason, max_abs_torque_Nm=max_tau, max_abs_wheel_speed_rad_s=max_speed,
             final_wheel_speed_rad_s=np.array(speed_of(everyone, qvel)), qpos=qpos.copy(), qvel=qvel.copy(),
-            wall_time_s=wall, stepping_time_s=stepping, python_time_s=wall - stepping, cpu_time_s=cpu,
+            wall_time_s=wall, stepping_time_s=stepping, cpu_time_s=cpu,
             trajectory_qpos=traj_q, trajectory_qvel=traj_v, trajectory_ctrl=traj_u,
             trajectory_tilt_deg=traj_tilt)
 
