@@ -49,6 +49,7 @@ def _libm():
         each = getattr(lib, f"each_{name}")
         each.argtypes, each.restype = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long], ctypes.c_long
     lib.each_atan2.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long]
+    lib.each_sincos.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long]
     return lib
 
 
@@ -82,6 +83,19 @@ def sin(x):
 
 def cos(x):
     return math.cos(x) if _is_float(x) else _each(math.cos, x)
+
+
+def sincos(x):
+    """(sin x, cos x), the bits of :func:`sin` and :func:`cos`, in one pass over an array."""
+    if _is_float(x):
+        return math.sin(x), math.cos(x)
+    lib = _libm()
+    if lib is None:
+        return _each(math.sin, x), _each(math.cos, x)
+    x = np.ascontiguousarray(x, dtype=float)
+    s, c = np.empty_like(x), np.empty_like(x)
+    lib.each_sincos(x.ctypes.data, s.ctypes.data, c.ctypes.data, x.size)
+    return s, c
 
 
 def atan2(y, x):

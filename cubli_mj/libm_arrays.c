@@ -24,6 +24,15 @@ EACH(cos, cos)
 EACH(asin, asin)
 EACH(acos, acos)
 
+/* sin and cos of every value in one pass (the laws need both of most angles): two libm calls per value, not
+ * glibc's sincos, so that the bits are those of math.sin and math.cos. */
+void each_sincos(const double* x, double* s, double* c, long n) {
+  for (long i = 0; i < n; i++) {
+    s[i] = sin(x[i]);
+    c[i] = cos(x[i]);
+  }
+}
+
 void each_atan2(const double* y, const double* x, double* out, long n) {
   for (long i = 0; i < n; i++) out[i] = atan2(y[i], x[i]);
 }

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import cubli_mj
-from cubli_mj.fleet import Elementwise, Fleet, OnePerRun, limit_torques
+from cubli_mj.fleet import Elementwise, Fleet, OnePerRun, _RunLimits, limit_torques
 from cubli_mj.params import ParamError
 from cubli_mj.robots import ROBOTS, get_robot
 from cubli_mj.robots.cubli_contact.robot import JUMP_CONTROLLERS
@@ -56,10 +56,14 @@ def test_elementwise_laws_equal_their_scalar_form(robot, name, overrides):
         assert np.abs(together - scalar).max() <= 1e-12 * max(1.0, np.abs(scalar).max())
 
 
-def test_batched_motor_limits_equal_the_scalar_ones():
+@pytest.mark.parametrize("largest_torque, fastest", [(1.0, 900.0), (0.2, 300.0), (0.2852, 300.0), (0.29, 300.0)],
+                         ids=["many-limited", "none-limited", "just-within-the-shortcut", "just-past-it"])
+def test_batched_motor_limits_equal_the_scalar_ones(largest_torque, fastest):
+    """Past the limits, below every one of them (limit_torques' shortcut), and at the edge of the shortcut."""
     limits = MotorLimits(0.5, 702.67)
     rng = np.random.default_rng(1)
-    tau, speed = rng.uniform(-1.0, 1.0, (2000, 3)), rng.uniform(-900.0, 900.0, (2000, 3))
+    tau = rng.uniform(-largest_torque, largest_torque, (2000, 3))
+    speed = rng.uniform(-fastest, fastest, (2000, 3))
     speed[:5] = 0.0
     expected = np.empty_like(tau)
     for k in range(len(tau)):
@@ -67,6 +71,8 @@ def test_batched_motor_limits_equal_the_scalar_ones():
         limits.apply(tau[k].tolist(), speed[k].tolist(), row)
         expected[k] = row
     assert np.array_equal(limit_torques(limits, tau, speed), expected)
+    per_run = _RunLimits(np.full((2000, 1), 0.5), np.full((2000, 1), 702.67))
+    assert np.array_equal(limit_torques(per_run, tau, speed), expected)
 
 
 @pytest.mark.parametrize("robot, controller", PAIRS)
@@ -300,6 +306,9 @@ def test_the_elementwise_functions_give_libms_bits_on_arrays(compiled, monkeypat
         expected = np.array([getattr(math, f.__name__)(v) for v in values])
         assert f(values).tobytes() == expected.tobytes(), f.__name__
         assert f(values[:2000].reshape(2, -1)).tobytes() == expected[:2000].tobytes()
+    s, c = elementwise.sincos(wide)
+    assert s.tobytes() == elementwise.sin(wide).tobytes() and c.tobytes() == elementwise.cos(wide).tobytes()
+    assert elementwise.sincos(0.25) == (math.sin(0.25), math.cos(0.25))
     y = rng.normal(size=wide.size)
     expected = np.array([math.atan2(a, b) for a, b in zip(y, wide)])
     assert elementwise.atan2(y, wide).tobytes() == expected.tobytes()
