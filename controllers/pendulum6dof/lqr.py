@@ -58,13 +58,14 @@ Wheel-speed feedback and the Routh-Hurwitz bound (24), derived here
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from cubli_mj.controllers.linear_quadratic import lqr_gain
-from cubli_mj.elementwise import asin, atan2, clip, cos, sin
+from cubli_mj.elementwise import asin, atan2, clip, sincos
 from cubli_mj.params import ParamError
 from cubli_mj.robots.pendulum6dof.analytic import EulerModel
 from cubli_mj.robots.pendulum6dof.plant import PendulumPlant
@@ -227,7 +228,7 @@ def design(params, model=None) -> LqrGains:
 
 class PendulumLQR:
     """``lqr``, ``lqr-exact`` and ``lqr-exact-wheels`` (module docstring), plain floats in the hot path; the
-    exact linearization (12)-(13) is the EulerModel's own ``exact_linearization`` (paper's convention), its
+    exact linearization (12)-(13) is the EulerModel's own (``exact_linearization_at``, paper's convention), its
     A_hat, B_hat the lower rows of the same (9) the gains are designed from. Elementwise
     (``cubli_mj/elementwise.py``): a fleet runs it on arrays of states."""
 
@@ -239,7 +240,7 @@ class PendulumLQR:
         self.name = name
         self.gains = gains
         self.model = model
-        self._exact_linearization = model.exact_linearization
+        self._exact_linearization = model.exact_linearization_at
         self.exact = name != "lqr"
         self.wheels = name == "lqr-exact-wheels"
         self._K = [[float(v) for v in row] for row in gains.K]
@@ -248,12 +249,28 @@ class PendulumLQR:
         self._x = [0.0] * 6
         self._tau = [0.0, 0.0, 0.0]
 
+    @functools.cached_property
+    def _terms(self) -> tuple[list, list]:
+        """The gains that are not exactly zero: for each row of K its (state index, gain) pairs, and the
+        (channel, k_w) of the wheel terms. The LQR of decoupled channels (21) is zero off its channels, so v costs
+        6 products instead of 18 (adding a zero product changes no bit). A gain that is an array (a fleet whose
+        runs have their own gains, ``cubli_mj.fleet.stack``) is kept."""
+        def nonzero(k):
+            return not (isinstance(k, float) and k == 0.0)
+        rows = [[(j, k) for j, k in enumerate(row) if nonzero(k)] for row in self._K]
+        return rows, [(i, k) for i, k in enumerate(self._kw) if nonzero(k)]
+
     def reset(self) -> None:
         self._tau[:] = [0.0, 0.0, 0.0]
 
     def paper_state(self, qpos, qvel) -> list:
         """x of (7) as the controller measures it (phi offset included), plain floats; the same as
         ``conventions.paper_state`` plus the offset."""
+        return self._measure(qpos, qvel)[0]
+
+    def _measure(self, qpos, qvel) -> tuple[list, tuple]:
+        """(x, (cos theta, sin theta, cos psi, sin psi)): :meth:`paper_state` and the trigonometry it took, which
+        the exact linearization needs again."""
         w, qx, qy, qz = qpos[0], qpos[1], qpos[2], qpos[3]
         # R = Rx(-phi) Ry(-theta) Rz(-psi) (conventions.euler_from_quaternion)
         theta = -asin(clip(2.0 * (qx * qz + w * qy), -1.0, 1.0))
@@ -261,7 +278,8 @@ class PendulumLQR:
         psi = atan2(2.0 * (qx * qy - w * qz), 1.0 - 2.0 * (qy * qy + qz * qz))
         # the paper's body rates E q' = -omega (conventions.euler_rates_from_omega)
         p1, p2, p3 = -qvel[0], -qvel[1], -qvel[2]
-        ct, st, cp, sp = cos(theta), sin(theta), cos(psi), sin(psi)
+        st, ct = sincos(theta)
+        sp, cp = sincos(psi)
         phid = (cp * p1 + sp * p2) / ct
         x = self._x
         x[0] = phi + self._offset
@@ -270,22 +288,24 @@ class PendulumLQR:
         x[3] = phid
         x[4] = cp * p2 - sp * p1
         x[5] = p3 + st * phid
-        return x
+        return x, (ct, st, cp, sp)
 
     def __call__(self, t, qpos, qvel):
-        x = self.paper_state(qpos, qvel)
-        K, kw = self._K, self._kw
-        v0 = -(K[0][0] * x[0] + K[0][1] * x[1] + K[0][2] * x[2] + K[0][3] * x[3] + K[0][4] * x[4] + K[0][5] * x[5])
-        v1 = -(K[1][0] * x[0] + K[1][1] * x[1] + K[1][2] * x[2] + K[1][3] * x[3] + K[1][4] * x[4] + K[1][5] * x[5])
-        v2 = -(K[2][0] * x[0] + K[2][1] * x[1] + K[2][2] * x[2] + K[2][3] * x[3] + K[2][4] * x[4] + K[2][5] * x[5])
-        if self.wheels:  # the paper's absolute wheel rates alpha' = -(omega_i + omega_wi)
-            v0 -= kw[0] * (qvel[0] + qvel[3])
-            v1 -= kw[1] * (qvel[1] + qvel[4])
-            v2 -= kw[2] * (qvel[2] + qvel[5])
+        x, trig = self._measure(qpos, qvel)
+        K_rows, wheel_terms = self._terms
+        v = []
+        for row in K_rows:  # v = -K x
+            (j, k), *rest = row
+            s = k * x[j]
+            for j, k in rest:
+                s = s + k * x[j]
+            v.append(-s)
+        for i, k_w in wheel_terms:  # the paper's absolute wheel rates alpha' = -(omega_i + omega_wi)
+            v[i] = v[i] - k_w * (qvel[i] + qvel[3 + i])
         if self.exact:  # (12)-(13), the model's inverse dynamics (plain floats inside)
-            u0, u1, u2 = self._exact_linearization(x, (v0, v1, v2))
+            u0, u1, u2 = self._exact_linearization(x, v, *trig)
         else:
-            u0, u1, u2 = v0, v1, v2
+            u0, u1, u2 = v
         tau = self._tau
         tau[0], tau[1], tau[2] = -u0, -u1, -u2  # tau_ours = -tau_paper
         return tau

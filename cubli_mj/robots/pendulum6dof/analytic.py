@@ -57,7 +57,7 @@ import math
 
 import numpy as np
 
-from cubli_mj.elementwise import cos, sin
+from cubli_mj.elementwise import sincos
 from cubli_mj.gyrostat import Gyrostat
 from cubli_mj.robots.pendulum6dof.conventions import euler_rate_matrix
 from cubli_mj.robots.pendulum6dof.plant import PendulumPlant
@@ -211,24 +211,31 @@ class EulerModel:
         A_hat x = (a phi, a theta, 0), B_hat v = -(v_x / J_x, v_y / J_x, v_z / J_z), a = m g z_G / J_x, and
         J^-1 = -E^-T. Singular at theta = +-90 deg (cos theta = 0), like (1). Elementwise
         (``cubli_mj/elementwise.py``): each entry of ``x`` and ``v`` may be an array of states."""
+        st, ct = sincos(x[1])
+        sp, cp = sincos(x[2])
+        return np.array(self.exact_linearization_at(x, v, ct, st, cp, sp))
+
+    def exact_linearization_at(self, x, v, ct, st, cp, sp) -> tuple:
+        """:meth:`exact_linearization` as a tuple (u_x, u_y, u_z), given the cosines and sines of theta and psi
+        (a controller has them from measuring x)."""
         ph, th, ps, phd, thd, psd = x
         vx, vy, vz = v
-        Jx, Jz = self.J_x, self.J_z
-        a = self.mgz / Jx
+        Jx, Jz, mgz = self.J_x, self.J_z, self.mgz
+        a = mgz / Jx
         y0, y1, y2 = a * ph - vx / Jx, a * th - vy / Jx, -vz / Jz
-        ct, st, cp, sp = cos(th), sin(th), cos(ps), sin(ps)
-        sph, cph = sin(ph), cos(ph)
+        sph, cph = sincos(ph)
         spin = psd - phd * st
+        jz_st = Jz * st
         # h = M y + L + K
-        h0 = ((Jx * ct * ct + Jz * st * st) * y0 - Jz * st * y2 + (Jz - Jx) * phd * thd * 2.0 * st * ct
-              - Jz * thd * psd * ct - self.mgz * sph * ct)
-        h1 = Jx * y1 + Jx * phd * phd * st * ct + Jz * spin * phd * ct - self.mgz * cph * st
-        h2 = -Jz * st * y0 + Jz * y2 - Jz * phd * thd * ct
+        h0 = ((Jx * ct * ct + jz_st * st) * y0 - jz_st * y2 + (Jz - Jx) * phd * thd * 2.0 * st * ct
+              - Jz * thd * psd * ct - mgz * sph * ct)
+        h1 = Jx * y1 + Jx * phd * phd * st * ct + Jz * spin * phd * ct - mgz * cph * st
+        h2 = -jz_st * y0 + Jz * y2 - Jz * phd * thd * ct
         # u = -E^-T h, E^-T = [[cp/ct, -sp, tan(th) cp], [sp/ct, cp, tan(th) sp], [0, 0, 1]]
         tt = st / ct
-        return np.array([-(cp / ct * h0 - sp * h1 + tt * cp * h2),
-                         -(sp / ct * h0 + cp * h1 + tt * sp * h2),
-                         -h2])
+        return (-(cp / ct * h0 - sp * h1 + tt * cp * h2),
+                -(sp / ct * h0 + cp * h1 + tt * sp * h2),
+                -h2)
 
     # --- what (1) omits ----------------------------------------------------------------------------------
     def omitted_body_torque(self, omega, omega_dot, omega_w) -> tuple[np.ndarray, np.ndarray]:
