@@ -54,11 +54,16 @@ class Elementwise:
         self.controller.reset()
 
     def __call__(self, t: float, qpos: np.ndarray, qvel: np.ndarray, runs: np.ndarray) -> np.ndarray:
-        tau = self.controller(t, qpos.T, qvel.T)
-        out = np.empty((len(runs), len(tau)))
-        for k, column in enumerate(tau):
-            out[:, k] = column
-        return out
+        tau = self.controller(t, qpos.T, qvel.T)  # one entry per motor, an array over the runs (or one number)
+        try:
+            columns = np.array(tau, dtype=float)
+        except ValueError:  # some entries are one number for every run
+            columns = None
+        if columns is None or columns.shape != (len(tau), len(runs)):
+            columns = np.empty((len(tau), len(runs)))
+            for k, column in enumerate(tau):
+                columns[k] = column
+        return columns.T
 
 
 class OnePerRun:
@@ -136,10 +141,39 @@ class _RunLimits:
 def limit_torques(limits, tau: np.ndarray, speed: np.ndarray) -> np.ndarray:
     """:meth:`cubli_mj.simulation.MotorLimits.apply` for every run at once: |tau| <= torque_limit, and in the
     direction that accelerates a wheel the torque falls linearly to zero at the no-load speed."""
+    # Where no torque reaches the limit of the fastest wheel, nothing is limited: each motor's limit is at least
+    # that one's (the rounded operations are monotonic), so the torques pass unchanged, as the clip below would
+    # leave them (a NaN fails the test and goes the long way).
+    lowest, slowest = limits.torque_limit, limits.no_load_speed  # (floats, or (n, 1) columns of them)
+    lowest = lowest if isinstance(lowest, float) else float(np.min(lowest))
+    slowest = slowest if isinstance(slowest, float) else float(np.min(slowest))
+    if np.abs(tau).max(initial=0.0) <= lowest * max(0.0, 1.0 - np.abs(speed).max(initial=0.0) / slowest):
+        return tau
     hi = np.where(tau * speed > 0.0,
                   limits.torque_limit * np.maximum(0.0, 1.0 - np.abs(speed) / limits.no_load_speed),
                   limits.torque_limit)
     return np.clip(tau, -hi, hi)
+
+
+def _raise_to(highest: np.ndarray, rows, values: np.ndarray) -> None:
+    """``highest[rows] = max(highest[rows], values)``, in place while every run goes on (``rows`` a slice)."""
+    if isinstance(rows, slice):
+        np.maximum(highest, values, out=highest)
+    else:
+        highest[rows] = np.maximum(highest[rows], values)
+
+
+def _run_major(trajectory: np.ndarray | None) -> np.ndarray | None:
+    """The (run, tick, ...) view of a trajectory kept (tick, run, ...)."""
+    return None if trajectory is None else np.swapaxes(trajectory, 0, 1)
+
+
+def _finite_rows(q: np.ndarray, v: np.ndarray) -> np.ndarray | None:
+    """Which runs' states are finite; None if all are (their sum is: one pass over each array instead of a
+    reduction per run, the rows checked one by one only when a value is not finite or the sum overflows)."""
+    if math.isfinite(q.sum() + v.sum()):
+        return None
+    return np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)
 
 
 class FleetDisturbances:
@@ -457,11 +491,14 @@ class Fleet:
         qfrc = b.bind("qfrc_applied") if self.passive is not None else None
         xfrc = b.bind("xfrc_applied") if shocks is not None and shocks.pushes else None
         self.law.reset(n)
+        everyone = np.arange(n)
 
         tilt0 = self._tilts_deg(qpos)
         band = np.maximum(0.02 * np.abs(tilt0), 0.1)
         max_tilt, last_outside = tilt0.copy(), np.where(tilt0 > band, 0, -1)
-        max_tau, max_speed = np.zeros(n), np.abs(speed_of(np.arange(n), qvel)).max(axis=1)
+        # per motor while running, the largest over the motors at the end (one reduction instead of one per tick)
+        # ((n, nu) views of (nu, n) arrays, the layout of the state copies below and of an elementwise law's torques)
+        max_tau, max_speed = np.zeros((m.nu, n)).T, np.abs(speed_of(everyone, qvel)).T.copy().T
         diverged, t_div = np.zeros(n, bool), np.full(n, np.nan)
         reason = np.full(n, "", dtype=object)
         limit = self.params.simulation.divergence_tilt_deg
@@ -469,42 +506,57 @@ class Fleet:
         kept = {"qpos", "qvel", "ctrl", "tilt"} if record is True else set(record or ())
         if kept - {"qpos", "qvel", "ctrl", "tilt"}:
             raise ParamError(f"record {sorted(kept)}: True, or some of qpos, qvel, ctrl, tilt")
-        traj_q = np.empty((n, ticks + 1, m.nq)) if "qpos" in kept else None
-        traj_v = np.empty((n, ticks + 1, m.nv)) if "qvel" in kept else None
-        traj_u = np.zeros((n, ticks, m.nu)) if "ctrl" in kept else None
-        traj_tilt = np.empty((n, ticks + 1)) if "tilt" in kept else None
-        active = everyone = np.arange(n)
+        # kept tick-major, so that a tick writes one contiguous block, not a cache line per run; the result has
+        # the (run, tick, ...) views
+        traj_q = np.empty((ticks + 1, n, m.nq)) if "qpos" in kept else None
+        traj_v = np.empty((ticks + 1, n, m.nv)) if "qvel" in kept else None
+        traj_u = np.zeros((ticks, n, m.nu)) if "ctrl" in kept else None
+        traj_tilt = np.empty((ticks + 1, n)) if "tilt" in kept else None
+        active = everyone
+        # While every run goes on, a tick reads the batch's state once, into contiguous (nq, n) and (nv, n) copies
+        # that the metrics and the law then share: the bound qpos and qvel are strided views of MuJoCo's whole
+        # integration state, a cache line per run and field, just written by MuJoCo's threads.
+        q_all, v_all = np.empty((m.nq, n)), np.empty((m.nv, n))
         wall0, cpu0, stepping = time.perf_counter(), time.process_time(), 0.0
         with np.errstate(invalid="ignore", over="ignore"), \
                 control_callback(self.native_constraint) if self.native_constraint is not None else nullcontext():
             # (errstate: the frozen rows of runs that blew up)
             for k in range(ticks + 1):
-                rows = slice(None) if len(active) == n else active  # a view, not a copy, while all run
-                q, v = qpos[rows], qvel[rows]
+                if len(active) == n:
+                    rows = slice(None)  # (a slice while every run goes on: views, not copies)
+                    np.copyto(q_all, qpos.T)
+                    np.copyto(v_all, qvel.T)
+                    q, v = q_all.T, v_all.T
+                else:
+                    rows = active
+                    q, v = qpos[rows], qvel[rows]
+                if k > 0:  # the wheel speeds the last tick's steps reached (the rows stepped are these)
+                    _raise_to(max_speed, rows, np.abs(speed_of(rows, v)))
                 if traj_q is not None:
-                    traj_q[rows, k] = q
+                    traj_q[k, rows] = q
                 if traj_v is not None:
-                    traj_v[rows, k] = v
+                    traj_v[k, rows] = v
                 tilt = self._tilts_deg(q)
                 if traj_tilt is not None:
-                    traj_tilt[rows, k] = tilt
+                    traj_tilt[k, rows] = tilt
                 final_tilt[rows] = tilt  # (rows: a slice while every run goes on, cheaper than active)
-                max_tilt[rows] = np.maximum(max_tilt[rows], tilt)
+                _raise_to(max_tilt, rows, tilt)
                 last_outside[rows] = np.where(tilt > band[rows], k, last_outside[rows])
-                finite = np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)
-                fell = ~finite | (tilt > limit)
+                finite = _finite_rows(q, v)
+                fell = tilt > limit if finite is None else ~finite | (tilt > limit)
                 if fell.any():
                     stopped = active[fell]
                     diverged[stopped], t_div[stopped] = True, k * period
-                    reason[stopped] = np.where(finite[fell], f"tilt exceeded the divergence limit ({limit:g} deg)",
-                                               "non-finite state")
+                    reason[stopped] = f"tilt exceeded the divergence limit ({limit:g} deg)" if finite is None else \
+                        np.where(finite[fell], f"tilt exceeded the divergence limit ({limit:g} deg)",
+                                 "non-finite state")
                     for r in stopped:  # a stopped run's rows repeat where it stopped
                         if traj_q is not None:
-                            traj_q[r, k:] = qpos[r]
+                            traj_q[k:, r] = qpos[r]
                         if traj_v is not None:
-                            traj_v[r, k:] = qvel[r]
+                            traj_v[k:, r] = qvel[r]
                         if traj_tilt is not None:
-                            traj_tilt[r, k:] = final_tilt[r]
+                            traj_tilt[k:, r] = final_tilt[r]
                     active = active[~fell]
                     rows = active
                     q, v = qpos[rows], qvel[rows]
@@ -519,6 +571,8 @@ class Fleet:
                         every_q, every_v = qpos.copy(), qvel.copy()
                         every_q[active], every_v[active] = seen_q, seen_v
                         tau = self.law(t, every_q, every_v, everyone)[rows]
+                    elif isinstance(rows, slice):
+                        tau = self.law(t, q, v, everyone)
                     else:
                         tau = self.law(t, qpos, qvel, everyone)[rows]
                 else:
@@ -533,8 +587,8 @@ class Fleet:
                                     speed_of(rows, v))
                 ctrl[rows] = tau
                 if traj_u is not None:
-                    traj_u[rows, k] = tau
-                max_tau[rows] = np.maximum(max_tau[rows], np.abs(tau).max(axis=1))
+                    traj_u[k, rows] = tau
+                _raise_to(max_tau, rows, np.abs(tau))
                 if qfrc is not None:  # held over the tick (the single path evaluates them at every RK4 stage)
                     f = np.zeros((len(active), m.nv))
                     self.passive(q.T, v.T, f.T)
@@ -550,7 +604,6 @@ class Fleet:
                         shocks.apply_pushes(clock, xfrc)
                         b.step(ids, nstep=1, stage=stage)
                 stepping += time.perf_counter() - stepping_from
-                max_speed[rows] = np.maximum(max_speed[rows], np.abs(speed_of(rows, qvel[rows])).max(axis=1))
         wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
         self._warned(diverged, reason)
         settle = np.where(last_outside < 0, 0.0, (last_outside + 1) * period)
@@ -558,11 +611,12 @@ class Fleet:
         return FleetResult(
             t_end=ticks * period, initial_tilt_deg=tilt0, final_tilt_deg=final_tilt, max_tilt_deg=max_tilt,
             settling_band_deg=band, settling_time_s=settle, diverged=diverged, divergence_time_s=t_div,
-            divergence_reason=reason, max_abs_torque_Nm=max_tau, max_abs_wheel_speed_rad_s=max_speed,
+            divergence_reason=reason, max_abs_torque_Nm=max_tau.max(axis=1),
+            max_abs_wheel_speed_rad_s=max_speed.max(axis=1),
             final_wheel_speed_rad_s=np.array(speed_of(everyone, qvel)), qpos=qpos.copy(), qvel=qvel.copy(),
             wall_time_s=wall, stepping_time_s=stepping, cpu_time_s=cpu,
-            trajectory_qpos=traj_q, trajectory_qvel=traj_v, trajectory_ctrl=traj_u,
-            trajectory_tilt_deg=traj_tilt)
+            trajectory_qpos=_run_major(traj_q), trajectory_qvel=_run_major(traj_v),
+            trajectory_ctrl=_run_major(traj_u), trajectory_tilt_deg=_run_major(traj_tilt))
 
     def _warned(self, diverged: np.ndarray, reason: np.ndarray) -> None:
         """Mark, as the single path does, the runs MuJoCo warned about as diverged (an unstable acceleration makes
