@@ -85,8 +85,8 @@ def format_report(r: dict) -> str:
 def fleet_run(robot: str, params, controller_name: str, n: int, duration: float, threads: int) -> dict:
     """The fleet engine (:mod:`cubli_mj.fleet`) against bare batched stepping of the same runs on the same
     threads, in one process: ``n`` runs of ``duration`` s from the controller's start tilt, controlled tick by
-    tick, against MuJoCo alone stepping the same n runs with the same torques (the ones the fleet applied,
-    replayed through one ``Batch.rollout`` call: the physics' cost depends on the trajectory, e.g. the wheels'
+    tick, against MuJoCo alone stepping the same n runs with the same torques (the ones the fleet applied, recorded
+    in an untimed run before, replayed through one ``Batch.rollout`` call: the physics' cost depends on the trajectory, e.g. the wheels'
     Coulomb friction takes more solver iterations while the torques change sign, so a bare run with zero torque
     would flatter the fleet's overhead; that one is reported too); and the same fleet on one thread, for the
     threads' speed-up."""
@@ -99,11 +99,17 @@ def fleet_run(robot: str, params, controller_name: str, n: int, duration: float,
     fleet = Fleet(robot, n, controller=controller_name, params=params, nthread=threads)
     states = fleet.initial_states()
     steps = int(round(duration / fleet.model.opt.timestep))
-    result = fleet.run(duration, states=states, record=("ctrl",))
+    # the torques to replay, from a first run that records them (untimed: recording is not part of the control);
+    # the timed run repeats it bit for bit
+    recorded = fleet.run(duration, states=states, record=("ctrl",))
+    result = fleet.run(duration, states=states)
+    if not np.array_equal(result.qpos, recorded.qpos):
+        raise RuntimeError("bench --fleet: the timed run did not repeat the recorded one; the fleet is not deterministic")
     controlled = result.wall_time_s
     applied = np.zeros((n, steps, fleet.model.nu))  # the steps after the last tick (if any) hold zero
-    ticked = result.trajectory_ctrl.shape[1] * fleet.steps_per_tick
-    applied[:, :ticked] = np.repeat(result.trajectory_ctrl, fleet.steps_per_tick, axis=1)
+    ticked = recorded.trajectory_ctrl.shape[1] * fleet.steps_per_tick
+    applied[:, :ticked] = np.repeat(recorded.trajectory_ctrl, fleet.steps_per_tick, axis=1)
+    del recorded
     bare_batch = mujoco.batch.Batch(fleet.model, n, threads, fleet.batch.persistent)  # as the fleet's
 
     def start() -> None:
