@@ -82,14 +82,19 @@ def format_report(r: dict) -> str:
     ])
 
 
-def fleet_run(robot: str, params, controller_name: str, n: int, duration: float, threads: int) -> dict:
+def fleet_run(robot: str, params, controller_name: str, n: int, duration: float, threads: int,
+              repeats: int = 1) -> dict:
     """The fleet engine (:mod:`cubli_mj.fleet`) against bare batched stepping of the same runs on the same
     threads, in one process: ``n`` runs of ``duration`` s from the controller's start tilt, controlled tick by
     tick, against MuJoCo alone stepping the same n runs with the same torques (the ones the fleet applied, recorded
-    in an untimed run before, replayed through one ``Batch.rollout`` call: the physics' cost depends on the trajectory, e.g. the wheels'
-    Coulomb friction takes more solver iterations while the torques change sign, so a bare run with zero torque
-    would flatter the fleet's overhead; that one is reported too); and the same fleet on one thread, for the
-    threads' speed-up."""
+    in an untimed run before, replayed through one ``Batch.rollout`` call: the physics' cost depends on the
+    trajectory, e.g. the wheels' Coulomb friction takes more solver iterations while the torques change sign, so a
+    bare run with zero torque would flatter the fleet's overhead; that one is reported too); and the same fleet on
+    one thread, for the threads' speed-up.
+
+    The controlled and the bare runs alternate ``repeats`` times and the best of each is compared, as in
+    :func:`run`: a shared machine's speed drifts by 10-20 % over seconds, and alternating puts both under the same
+    drift. Each pair's own ratio is reported too."""
     import mujoco.batch
     import numpy as np
 
@@ -100,16 +105,11 @@ def fleet_run(robot: str, params, controller_name: str, n: int, duration: float,
     states = fleet.initial_states()
     steps = int(round(duration / fleet.model.opt.timestep))
     # the torques to replay, from a first run that records them (untimed: recording is not part of the control);
-    # the timed run repeats it bit for bit
+    # every timed run repeats it bit for bit
     recorded = fleet.run(duration, states=states, record=("ctrl",))
-    result = fleet.run(duration, states=states)
-    if not np.array_equal(result.qpos, recorded.qpos):
-        raise RuntimeError("bench --fleet: the timed run did not repeat the recorded one; the fleet is not deterministic")
-    controlled = result.wall_time_s
     applied = np.zeros((n, steps, fleet.model.nu))  # the steps after the last tick (if any) hold zero
     ticked = recorded.trajectory_ctrl.shape[1] * fleet.steps_per_tick
     applied[:, :ticked] = np.repeat(recorded.trajectory_ctrl, fleet.steps_per_tick, axis=1)
-    del recorded
     bare_batch = mujoco.batch.Batch(fleet.model, n, threads, fleet.batch.persistent)  # as the fleet's
 
     def start() -> None:
@@ -118,44 +118,60 @@ def fleet_run(robot: str, params, controller_name: str, n: int, duration: float,
         bare_batch.bind("qpos")[:], bare_batch.bind("qvel")[:] = states
         bare_batch.bind("ctrl")[:] = 0.0
 
+    def physics():
+        """The model's own physics in every bare run too: a constraint it needs at every dynamics evaluation (the
+        exact Kugle's omniwheels) is its native control callback, as in the fleet; without it the wheels would slip
+        freely."""
+        return control_callback(fleet.native_constraint) if fleet.native_constraint is not None else nullcontext()
+
     def bare_run(control) -> tuple[float, float]:
         """(wall, CPU) seconds of one rollout of the n runs."""
         start()
-        t0, c0 = time.perf_counter(), time.process_time()
-        bare_batch.rollout(steps, control=control, record=())
-        return time.perf_counter() - t0, time.process_time() - c0
+        with physics():
+            t0, c0 = time.perf_counter(), time.process_time()
+            bare_batch.rollout(steps, control=control, record=())
+            return time.perf_counter() - t0, time.process_time() - c0
 
-    # the model's own physics in every bare run too: a constraint it needs at every dynamics evaluation (the exact
-    # Kugle's omniwheels) is its native control callback, as in the fleet; without it the wheels would slip freely
-    physics = control_callback(fleet.native_constraint) if fleet.native_constraint is not None else nullcontext()
-    with physics:
-        bare, bare_cpu = bare_run(applied)
-        # the same torques written tick by tick, one Batch.step per tick with nothing in between: what the fleet's
-        # ticks cost MuJoCo without the Python between them
-        start()
-        ctrl = bare_batch.bind("ctrl")
+    pairs = []  # (controlled fleet result, bare wall, bare CPU)
+    for _ in range(repeats):
+        result = fleet.run(duration, states=states)
+        if not np.array_equal(result.qpos, recorded.qpos):
+            raise RuntimeError("bench --fleet: a timed run did not repeat the recorded one; the fleet is not "
+                               "deterministic")
+        pairs.append((result, *bare_run(applied)))
+    best = min(pairs, key=lambda p: p[0].wall_time_s)[0]
+    bare = min(p[1] for p in pairs)
+    bare_cpu = min(p[2] for p in pairs)
+    # the same torques written tick by tick, one Batch.step per tick with nothing in between: what the fleet's ticks
+    # cost MuJoCo without the Python between them
+    start()
+    ctrl = bare_batch.bind("ctrl")
+    with physics():
         t0 = time.perf_counter()
         for k in range(0, steps, fleet.steps_per_tick):
             ctrl[:] = applied[:, k]
             bare_batch.step(nstep=fleet.steps_per_tick)
         bare_ticked = time.perf_counter() - t0
-        del applied
-        bare_zero, _ = bare_run(None)
+    del applied, recorded
+    bare_zero, _ = bare_run(None)
+    controlled = best.wall_time_s
+    cpu = min(p[0].cpu_time_s for p in pairs)
     one_thread = Fleet(robot, n, controller=controller_name, params=params, nthread=1).run(
         duration, states=states).wall_time_s if threads != 1 else controlled
     run_steps = n * steps
     return {
         "robot": robot, "controller": controller_name, "law": type(fleet.law).__name__, "runs": n,
         "duration_s": duration, "threads": threads, "timestep_s": fleet.model.opt.timestep,
-        "control_rate_hz": params.controller.rate_hz,
+        "control_rate_hz": params.controller.rate_hz, "repeats": repeats,
         "controlled_s": controlled, "bare_batch_s": bare,
-        "controlled_cpu_s": result.cpu_time_s, "bare_batch_cpu_s": bare_cpu, "bare_zero_torque_s": bare_zero,
-        "bare_tick_by_tick_s": bare_ticked, "law_and_bookkeeping_s": result.python_time_s,
+        "controlled_cpu_s": cpu, "bare_batch_cpu_s": bare_cpu, "bare_zero_torque_s": bare_zero,
+        "bare_tick_by_tick_s": bare_ticked, "law_and_bookkeeping_s": best.python_time_s,
         "one_thread_s": one_thread,
         "us_per_run_step": {"controlled": controlled / run_steps * 1e6, "bare": bare / run_steps * 1e6},
-        "overhead_ratio": controlled / bare, "cpu_overhead_ratio": result.cpu_time_s / bare_cpu,
+        "overhead_ratio": controlled / bare, "cpu_overhead_ratio": cpu / bare_cpu,
+        "pair_ratios": [p[0].wall_time_s / p[1] for p in pairs],
         "thread_speedup": one_thread / controlled,
-        "recovered": int(result.recovered.sum()),
+        "recovered": int(best.recovered.sum()),
         "machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
                     "python": platform.python_version(), "mujoco": mujoco.__version__},
     }
@@ -165,7 +181,8 @@ def format_fleet_report(r: dict) -> str:
     u = r["us_per_run_step"]
     return "\n".join([
         f"{r['robot']} / {r['controller']} fleet ({r['law']}): {r['runs']} runs x {r['duration_s']:g} s, dt "
-        f"{r['timestep_s'] * 1e3:g} ms, control {r['control_rate_hz']:g} Hz, {r['threads']} threads",
+        f"{r['timestep_s'] * 1e3:g} ms, control {r['control_rate_hz']:g} Hz, {r['threads']} threads, best of "
+        f"{r['repeats']} alternating",
         f"  controlled fleet          {r['controlled_s']:.2f} s  ({u['controlled']:.2f} us per run-step; "
         f"{r['recovered']} of {r['runs']} recovered)",
         f"  bare batched mj_step      {r['bare_batch_s']:.2f} s  ({u['bare']:.2f} us per run-step; the same torques "
@@ -173,7 +190,8 @@ def format_fleet_report(r: dict) -> str:
         f"  the same, tick by tick    {r['bare_tick_by_tick_s']:.2f} s  (one Batch.step per tick, nothing between)",
         f"  the fleet's Python        {r['law_and_bookkeeping_s']:.2f} s  (law, limits, metrics between the steps, "
         f"while MuJoCo's threads wait)",
-        f"  overhead ratio            {r['overhead_ratio']:.3f}x  (target <= {TARGET_FLEET_OVERHEAD})",
+        f"  overhead ratio            {r['overhead_ratio']:.3f}x  (target <= {TARGET_FLEET_OVERHEAD}; each pair: "
+        f"{', '.join(f'{x:.3f}' for x in r['pair_ratios'])})",
         f"  in CPU time               {r['controlled_cpu_s']:.2f} s against {r['bare_batch_cpu_s']:.2f} s: "
         f"{r['cpu_overhead_ratio']:.3f}x  (every thread's; what the runs cost the machine under any load)",
         f"  on one thread             {r['one_thread_s']:.2f} s  ({r['thread_speedup']:.2f}x speed-up with "

@@ -194,7 +194,9 @@ def _build_parser() -> argparse.ArgumentParser:
     k.add_argument("robot", nargs="?", default="cubli", help=f"robot name ({robots}; default cubli)")
     k.add_argument("--controller", type=_name, help="control law (default: the robot's first)")
     k.add_argument("--duration", type=float, default=10.0, metavar="S", help="simulated time per repeat [s]")
-    k.add_argument("--repeats", type=int, default=3, metavar="N", help="repeats; the best is reported (default 3)")
+    k.add_argument("--repeats", type=int, default=3, metavar="N",
+                   help="repeats (with --fleet: the controlled and the bare runs alternate); the best is reported "
+                        "(default 3)")
     k.add_argument("--fleet", type=int, metavar="N",
                    help="time the fleet engine instead: N runs stepped together on MuJoCo's threads against bare "
                         "batched stepping of the same model, and against one thread")
@@ -444,7 +446,7 @@ def cmd_bench(args) -> int:
         if args.fleet < 1 or args.threads < 0:
             raise ParamError("bench --fleet N needs N >= 1 runs and --threads T >= 0")
         report = bench.fleet_run(robot.name, params, controller, args.fleet, args.duration,
-                                 args.threads or (os.cpu_count() or 1))
+                                 args.threads or (os.cpu_count() or 1), args.repeats)
         print(json.dumps(report, indent=2) if args.json else bench.format_fleet_report(report))
         return EXIT_OK
     report = bench.run(robot.name, params, controller, args.duration, args.repeats)

@@ -232,6 +232,15 @@ def test_bench_runs_from_the_robots_default_start(robot, capsys):
     assert report["us_per_step"]["bare"] > 0 and report["realtime_factor"] > 0
 
 
+def test_bench_fleet_alternates_its_repeats(capsys):
+    """The fleet bench's report: one ratio per alternating pair, the headline ratio from the best of each kind."""
+    code, out, _ = run_cli(capsys, "bench", "pendulum6dof", "--fleet", "4", "--duration", "0.05", "--repeats", "2",
+                           "--json")
+    report = json.loads(out)
+    assert code == 0 and report["repeats"] == 2 and len(report["pair_ratios"]) == 2
+    assert report["overhead_ratio"] == pytest.approx(report["controlled_s"] / report["bare_batch_s"])
+
+
 @pytest.mark.parametrize("argv, needle", [
     (["simulate", "kugle", "--controller", "pid"], "unknown controller 'pid'"),
     (["build", "kugle", "--format", "urdf"], "no URDF export"),
