@@ -497,8 +497,8 @@ class Fleet:
         band = np.maximum(0.02 * np.abs(tilt0), 0.1)
         max_tilt, last_outside = tilt0.copy(), np.where(tilt0 > band, 0, -1)
         # per motor while running, the largest over the motors at the end (one reduction instead of one per tick)
-        # ((n, nu) views of (nu, n) arrays, the layout of the state copies below and of an elementwise law's torques)
-        max_tau, max_speed = np.zeros((m.nu, n)).T, np.abs(speed_of(everyone, qvel)).T.copy().T
+        # (column-major: the layout of the state copies below and of an elementwise law's torques)
+        max_tau, max_speed = np.zeros((n, m.nu), order="F"), np.asfortranarray(np.abs(speed_of(everyone, qvel)))
         diverged, t_div = np.zeros(n, bool), np.full(n, np.nan)
         reason = np.full(n, "", dtype=object)
         limit = self.params.simulation.divergence_tilt_deg
