@@ -23,6 +23,7 @@ runs through :class:`OnePerRun`, one instance per run called in a Python loop (s
 from __future__ import annotations
 
 import math
+import types
 from contextlib import nullcontext
 from dataclasses import dataclass
 from typing import Callable, Sequence
@@ -115,6 +116,9 @@ def stack(values: Sequence, where: str = "controller"):
         if all(a is b for a, b in zip(items, first)):
             return first
         return type(first)(*items) if hasattr(first, "_fields") else type(first)(items)
+    elif isinstance(first, types.MethodType) and all(isinstance(v, types.MethodType) and v.__func__ is first.__func__
+                                                     for v in values):  # a method of each run's own object
+        return types.MethodType(first.__func__, stack([v.__self__ for v in values], f"{where}.__self__"))
     elif hasattr(first, "__dict__") and all(type(v) is type(first) for v in values):
         stacked = object.__new__(type(first))
         for key, value in vars(first).items():

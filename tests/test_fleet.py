@@ -224,6 +224,26 @@ def test_each_runs_controller_from_its_own_parameters(controller):
                for r in ({"controller.reference": "q_u"}, {"controller.reference": "sine_yaw"})])
 
 
+def test_pendulum_runs_controllers_from_their_own_parameters():
+    """The pendulum's LQR skips its gains' exact zeros (PendulumLQR._terms): stacked over runs whose wheel gains
+    and phi sensor offsets differ (numbers; its gain matrices cannot vary, stack refuses them), each run still
+    equals Sim.run with its own law, bit for bit."""
+    base = cubli_mj.load_params("pendulum6dof")
+    changes = [{}, {"controller.wheel_gain_fraction": 0.3}, {"controller.phi_sensor_offset_deg": 1.0}]
+    own = [base.with_overrides(c) for c in changes]
+    fleet = Fleet("pendulum6dof", 3, controller="lqr-exact-wheels", controller_params=own, nthread=2)
+    assert isinstance(fleet.law, Elementwise)
+    result = fleet.run(1.0, tilt_deg=4.0, record=True)
+    for k in range(3):
+        law = fleet.robot.make_controller("lqr-exact-wheels", own[k])
+        single = cubli_mj.make("pendulum6dof", controller=law, params=base).run(1.0, tilt_deg=4.0)
+        assert np.array_equal(result.trajectory_qpos[k], single["qpos"])
+    assert len({float(x) for x in result.qpos[:, 4]}) == 3  # the three laws differ
+    with pytest.raises(ParamError, match="differs between the runs"):  # another mass: another A and K
+        Fleet("pendulum6dof", 2, controller="lqr-exact-wheels",
+              controller_params=[base, base.with_overrides({"pendulum.mass": 1.1})])
+
+
 def test_each_run_on_its_own_plant():
     """plant_params: run i steps the MuJoCo model built from its own parameters (a heavier structure, a centre of
     mass off the diagonal, weaker motors) under the nominal controller; each equals Sim.run of that plant with the
