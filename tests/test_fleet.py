@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from fleet_checks import own_laws_run_as_one
 
 import cubli_mj
 from cubli_mj.fleet import Elementwise, Fleet, OnePerRun, _RunLimits, limit_torques
@@ -211,16 +212,10 @@ def test_each_runs_controller_from_its_own_parameters(controller):
     base = cubli_mj.load_params("cubli")
     changes = [{"controller.gain_model": "thesis"}, {"controller.gain_model": "exact"}, {"structure.mass": 0.44}]
     own = [base.with_overrides(c) for c in changes]
-    fleet = Fleet("cubli", 3, controller=controller, controller_params=own, nthread=2)
-    assert isinstance(fleet.law, Elementwise)
-    result = fleet.run(2.0, tilt_deg=8.0, record=True)
-    for k in range(3):
-        law = fleet.robot.make_controller(controller, own[k])
-        single = cubli_mj.make("cubli", controller=law, params=base).run(2.0, tilt_deg=8.0)
-        assert np.array_equal(result.trajectory_qpos[k], single["qpos"])
+    result = own_laws_run_as_one("cubli", controller, own, base, 2.0, 8.0)
     assert len({float(x) for x in result.qpos[:, 4]}) == 3  # the three laws differ
     with pytest.raises(ParamError, match="reference"):  # a law's structure cannot vary, only its numbers
-        stack([fleet.robot.make_controller(controller, base.with_overrides(r))
+        stack([get_robot("cubli").make_controller(controller, base.with_overrides(r))
                for r in ({"controller.reference": "q_u"}, {"controller.reference": "sine_yaw"})])
 
 
@@ -231,13 +226,7 @@ def test_pendulum_runs_controllers_from_their_own_parameters():
     base = cubli_mj.load_params("pendulum6dof")
     changes = [{}, {"controller.wheel_gain_fraction": 0.3}, {"controller.phi_sensor_offset_deg": 1.0}]
     own = [base.with_overrides(c) for c in changes]
-    fleet = Fleet("pendulum6dof", 3, controller="lqr-exact-wheels", controller_params=own, nthread=2)
-    assert isinstance(fleet.law, Elementwise)
-    result = fleet.run(1.0, tilt_deg=4.0, record=True)
-    for k in range(3):
-        law = fleet.robot.make_controller("lqr-exact-wheels", own[k])
-        single = cubli_mj.make("pendulum6dof", controller=law, params=base).run(1.0, tilt_deg=4.0)
-        assert np.array_equal(result.trajectory_qpos[k], single["qpos"])
+    result = own_laws_run_as_one("pendulum6dof", "lqr-exact-wheels", own, base, 1.0, 4.0)
     assert len({float(x) for x in result.qpos[:, 4]}) == 3  # the three laws differ
     with pytest.raises(ParamError, match="differs between the runs"):  # another mass: another A and K
         Fleet("pendulum6dof", 2, controller="lqr-exact-wheels",
@@ -284,12 +273,7 @@ def test_per_run_nominal_models_of_the_kugles_laws():
     differ with the mass, which a run axis cannot be added to safely, so that is refused by name."""
     base = cubli_mj.load_params("kugle")
     own = [base.with_overrides({"body.mass": base.body.mass * s}) for s in (0.9, 1.0, 1.15)]
-    fleet = Fleet("kugle", 3, controller="smc", controller_params=own, nthread=2)
-    result = fleet.run(1.0, tilt_deg=4.0, record=True)
-    for k in range(3):
-        law = fleet.robot.make_controller("smc", own[k])
-        single = cubli_mj.make("kugle", controller=law, params=base).run(1.0, tilt_deg=4.0)
-        assert np.array_equal(result.trajectory_qpos[k], single["qpos"][::fleet.steps_per_tick])
+    own_laws_run_as_one("kugle", "smc", own, base, 1.0, 4.0)
     with pytest.raises(ParamError, match="only numbers may vary"):
         Fleet("kugle", 3, controller="lqr", controller_params=own)
 

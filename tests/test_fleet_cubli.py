@@ -11,6 +11,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 import pytest
+from fleet_checks import own_laws_run_as_one
 
 import cubli_mj
 from cubli_mj import fleet_estimation
@@ -67,13 +68,7 @@ def test_backstepping_laws_of_each_runs_own_parameters_run_as_one():
     bit."""
     base = cubli_mj.load_params("cubli")
     own = [base.with_overrides(c) for c in ({"controller.backstepping_alpha": 12.0}, {}, {"structure.mass": 0.44})]
-    fleet = Fleet("cubli", 3, controller="backstepping", controller_params=own, nthread=2)
-    assert isinstance(fleet.law, Elementwise)
-    result = fleet.run(2.0, tilt_deg=8.0, record=True)
-    for k in range(3):
-        law = fleet.robot.make_controller("backstepping", own[k])
-        single = cubli_mj.make("cubli", controller=law, params=base).run(2.0, tilt_deg=8.0)
-        assert np.array_equal(result.trajectory_qpos[k], single["qpos"])
+    result = own_laws_run_as_one("cubli", "backstepping", own, base, 2.0, 8.0)
     assert len({float(x) for x in result.qpos[:, 4]}) == 3  # the three laws differ
 
 
